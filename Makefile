@@ -1,0 +1,50 @@
+# datacur developer commands. Every target installs what it needs into a fresh .venv.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+DEMO   := demo
+
+.PHONY: install demo test lint format bench browser clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	rm -rf $(VENV)
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+# The main job on an embedded default: synthesize a dataset, index, filter, weights, report.
+demo: install
+	rm -rf $(DEMO)
+	$(BIN)/datacur synth $(DEMO)/data --routes 40 --seed 0
+	$(BIN)/datacur index $(DEMO)/data -o $(DEMO)/raw.parquet
+	$(BIN)/datacur filter $(DEMO)/raw.parquet -o $(DEMO)/filtered.parquet
+	$(BIN)/datacur weights $(DEMO)/filtered.parquet -o $(DEMO)/weights.json
+	$(BIN)/datacur report $(DEMO)/raw.parquet --compare $(DEMO)/filtered.parquet -o $(DEMO)/report.html
+	@echo "demo outputs in $(DEMO)/: raw.parquet filtered.parquet weights.json report.html"
+
+# Headless Chromium for the report's browser test (Debian package); the test skips, saying why, if absent.
+browser:
+	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium >/dev/null) \
+		|| echo "chromium could not be installed; the browser test will be skipped"
+
+test: install browser
+	$(BIN)/python -m pytest
+
+lint: install
+	$(BIN)/ruff check datacur tests bench
+	$(BIN)/ruff format --check datacur tests bench
+
+format: install
+	$(BIN)/ruff format datacur tests bench
+	$(BIN)/ruff check --fix datacur tests bench
+
+bench: install
+	$(BIN)/python bench/run.py
+
+clean:
+	rm -rf $(VENV) $(DEMO) bench/out .pytest_cache .ruff_cache .hypothesis
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

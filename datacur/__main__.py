@@ -1,0 +1,3 @@
+from datacur.cli import main
+
+main()

@@ -1,0 +1,231 @@
+"""The manifest: one Parquet file, one row per frame, with a JSON document of metadata.
+
+The columns and metadata keys are the stable contract (docs/manifest.md). A manifest is readable
+with plain pyarrow, polars or pandas; this module adds validation, atomic writes and lineage.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from datacur import __version__
+from datacur.errors import ManifestError, OutputError
+
+SCHEMA_VERSION = 1
+METADATA_KEY = b"datacur"
+SUPPORTED_SCHEMA_VERSIONS = frozenset({1})
+
+#: Columns every manifest has, whatever the scanner (contract.md).
+REQUIRED_COLUMNS = (
+    "route",
+    "scenario",
+    "town",
+    "repetition",
+    "frame",
+    "valid",
+    "error",
+    "speed",
+    "target_speed",
+    "brake",
+    "checkpoints",
+    "route_status",
+    "route_score",
+)
+
+POINT = pa.list_(pa.float64(), 2)  # one [x, y] point
+POINTS = pa.list_(POINT)  # a list of [x, y] points
+
+
+def base_fields() -> list[pa.Field]:
+    """Arrow fields of the required columns, plus `error_kind` and `root` that every scanner fills."""
+    return [
+        pa.field("root", pa.string()),
+        pa.field("route", pa.string()),
+        pa.field("scenario", pa.string()),
+        pa.field("town", pa.string()),
+        pa.field("repetition", pa.int32()),
+        pa.field("frame", pa.int32()),
+        pa.field("valid", pa.bool_()),
+        pa.field("error", pa.string()),
+        pa.field("error_kind", pa.string()),
+        pa.field("speed", pa.float64()),
+        pa.field("target_speed", pa.float64()),
+        pa.field("brake", pa.bool_()),
+        pa.field("checkpoints", POINTS),
+        pa.field("route_status", pa.string()),
+        pa.field("route_score", pa.float64()),
+    ]
+
+
+def new_metadata(fmt: str, roots: Sequence[str], fps: float, routes: list[dict], lineage: list[dict]) -> dict:
+    """The `datacur` metadata document of a freshly indexed manifest."""
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "datacur_version": __version__,
+        "format": fmt,
+        "root": roots[0] if len(roots) == 1 else list(roots),
+        "roots": list(roots),
+        "fps": fps,
+        "lineage": lineage,
+        "routes": routes,
+    }
+
+
+def lineage_step(command: str, parameters: dict[str, Any], rows_in: int | None, rows_out: int, **extra) -> dict:
+    """One lineage entry: what was run, with which parameters, and rows in and out."""
+    return {
+        "command": command,
+        "parameters": parameters,
+        "rows_in": rows_in,
+        "rows_out": rows_out,
+        "datacur_version": __version__,
+        **extra,
+    }
+
+
+def with_lineage(metadata: dict, step: dict) -> dict:
+    """A copy of `metadata` with `step` appended to its lineage."""
+    return {**metadata, "lineage": [*metadata.get("lineage", []), step]}
+
+
+# --- reading ------------------------------------------------------------------------------------
+
+
+def read_metadata(path: str | os.PathLike) -> dict:
+    """The `datacur` metadata of a manifest; ManifestError if the file is not a manifest we can read."""
+    path = Path(path)
+    if not path.is_file():
+        raise ManifestError(f"{path}: no such manifest file")
+    try:
+        schema = pq.read_schema(path)
+    except (pa.ArrowException, OSError) as error:
+        raise ManifestError(f"{path}: not a Parquet file ({error}); give a manifest written by datacur index") from None
+    raw = (schema.metadata or {}).get(METADATA_KEY)
+    if raw is None:
+        raise ManifestError(f"{path}: Parquet file without datacur metadata; create a manifest with `datacur index`")
+    try:
+        metadata = json.loads(raw)
+    except ValueError:
+        raise ManifestError(f"{path}: the datacur metadata is not valid JSON; re-create it with `datacur index`") from None
+    version = metadata.get("schema_version")
+    if version not in SUPPORTED_SCHEMA_VERSIONS:
+        raise ManifestError(
+            f"{path}: manifest schema version {version!r} is not supported by datacur {__version__} "
+            f"(supported: {sorted(SUPPORTED_SCHEMA_VERSIONS)}); upgrade datacur or re-index"
+        )
+    return metadata
+
+
+def scan_manifest(path: str | os.PathLike) -> pl.LazyFrame:
+    """A lazy polars frame over a manifest (validated first), like `pl.scan_parquet`."""
+    read_metadata(path)
+    return pl.scan_parquet(path)
+
+
+def read_manifest(path: str | os.PathLike, columns: Sequence[str] | None = None) -> pl.DataFrame:
+    """A manifest as a polars DataFrame (validated first), like `pl.read_parquet`."""
+    read_metadata(path)
+    try:
+        return pl.read_parquet(path, columns=list(columns) if columns is not None else None)
+    except pl.exceptions.ColumnNotFoundError as error:
+        raise ManifestError(f"{path}: {error}") from None
+
+
+def require_columns(columns: Iterable[str], needed: Iterable[str], purpose: str) -> None:
+    """ManifestError naming every column of `needed` that `columns` lacks."""
+    missing = [name for name in needed if name not in set(columns)]
+    if missing:
+        raise ManifestError(f"{purpose} needs column(s) {', '.join(missing)}, which the manifest lacks")
+
+
+# --- writing ------------------------------------------------------------------------------------
+
+
+def _plain_type(arrow_type: pa.DataType) -> pa.DataType:
+    """Map polars' export types (large_string, string_view, large_list) to the plain ones of the contract."""
+    if pa.types.is_large_string(arrow_type) or pa.types.is_string_view(arrow_type):
+        return pa.string()
+    if pa.types.is_large_list(arrow_type) or pa.types.is_list(arrow_type):
+        return pa.list_(_plain_type(arrow_type.value_type))
+    if pa.types.is_fixed_size_list(arrow_type):
+        return pa.list_(_plain_type(arrow_type.value_type), arrow_type.list_size)
+    return arrow_type
+
+
+def to_arrow(frame: pl.DataFrame | pa.Table) -> pa.Table:
+    """An Arrow table with the contract's plain types, from polars or Arrow."""
+    table = frame.to_arrow() if isinstance(frame, pl.DataFrame) else frame
+    schema = pa.schema([pa.field(f.name, _plain_type(f.type), f.nullable) for f in table.schema])
+    return table.cast(schema) if schema != table.schema.remove_metadata() else table
+
+
+def _encode_metadata(metadata: dict) -> bytes:
+    return json.dumps(metadata, default=str, allow_nan=False).encode()
+
+
+class ManifestWriter:
+    """Stream tables into a manifest atomically: a temp file in the target folder, renamed on success.
+
+    Use as a context manager; metadata can be set until the end (e.g. the routes table). On an
+    exception the temp file is removed and an existing manifest at `path` is left untouched.
+    """
+
+    def __init__(self, path: str | os.PathLike, schema: pa.Schema, row_group_size: int = 64_000):
+        self.path = Path(path)
+        self.schema = schema.remove_metadata()
+        self.row_group_size = row_group_size
+        self.metadata: dict | None = None
+        self.rows = 0
+        self._writer: pq.ParquetWriter | None = None
+        self._tmp: Path | None = None
+
+    def __enter__(self) -> ManifestWriter:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+            os.close(fd)
+        except OSError as error:
+            raise OutputError(f"cannot write {self.path}: {error.strerror or error}") from None
+        self._tmp = Path(tmp)
+        self._writer = pq.ParquetWriter(self._tmp, self.schema, compression="zstd")
+        return self
+
+    def write(self, table: pa.Table | pl.DataFrame) -> None:
+        table = to_arrow(table)
+        if table.num_rows == 0:
+            return
+        self._writer.write_table(table.select(self.schema.names).cast(self.schema), self.row_group_size)
+        self.rows += table.num_rows
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                if self.metadata is None:
+                    raise ValueError("ManifestWriter closed without metadata")
+                self._writer.add_key_value_metadata({METADATA_KEY: _encode_metadata(self.metadata)})
+            self._writer.close()
+            if exc_type is None:
+                os.replace(self._tmp, self.path)
+        except OSError as error:
+            raise OutputError(f"cannot write {self.path}: {error.strerror or error}") from None
+        finally:
+            if self._tmp.exists():
+                self._tmp.unlink()
+
+
+def write_manifest(frame: pl.DataFrame | pa.Table, path: str | os.PathLike, metadata: dict) -> Path:
+    """Write `frame` with `metadata` to `path` atomically; returns the path."""
+    table = to_arrow(frame)
+    with ManifestWriter(path, table.schema) as writer:
+        writer.write(table)
+        writer.metadata = metadata
+    return Path(path)

@@ -1,0 +1,40 @@
+"""Scanners turn raw route folders into manifest rows. One module per format, registered as an
+entry point in the `datacur.scanners` group (see docs/plugins.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import pyarrow as pa
+
+
+@dataclass
+class RouteScan:
+    """What a scanner read from one route folder: its frame rows and its entry of the routes table."""
+
+    table: pa.Table
+    info: dict = field(default_factory=dict)
+
+
+class Scanner(Protocol):
+    """The interface of a scanner plugin. Instances must be picklable (they run in worker processes)."""
+
+    name: str
+    fps: float
+
+    def detect(self, root: Path) -> bool:
+        """True when `root` looks like a dataset of this format (cheap: a few directory listings)."""
+
+    def find_routes(self, root: Path) -> list[Path]:
+        """Every route folder below `root`, at any depth, sorted; includes empty and unreadable ones."""
+
+    def schema(self) -> pa.Schema:
+        """The Arrow schema of the rows `scan_route` returns (the manifest's columns)."""
+
+    def fingerprint(self, route_dir: Path) -> str:
+        """A string that changes whenever a file of the route that the scan reads changes."""
+
+    def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
+        """Read one route folder. Never raises for bad data: bad frames become invalid rows."""

@@ -1,0 +1,81 @@
+"""The columns of a PDM-Lite manifest (beyond the required ones of datacur.manifest)."""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+from datacur.manifest import POINT, base_fields
+
+#: Keys of results.json.gz `infractions`; each becomes an `infractions_<key>` count column.
+INFRACTION_KINDS = (
+    "collisions_layout",
+    "collisions_pedestrian",
+    "collisions_vehicle",
+    "red_light",
+    "stop_infraction",
+    "outside_route_lanes",
+    "min_speed_infractions",
+    "yield_emergency_vehicle_infractions",
+    "scenario_timeouts",
+    "route_dev",
+    "vehicle_blocked",
+    "route_timeout",
+)
+
+#: Sensor folders of a route and the file suffix in each: (folder, suffix, path column).
+SENSOR_FOLDERS = (
+    ("measurements", ".json.gz", "measurements_path"),
+    ("boxes", ".json.gz", "boxes_path"),
+    ("rgb", ".jpg", "rgb_path"),
+    ("rgb_augmented", ".jpg", "rgb_augmented_path"),
+    ("semantics", ".png", "semantics_path"),
+    ("semantics_augmented", ".png", "semantics_augmented_path"),
+    ("depth", ".png", "depth_path"),
+    ("depth_augmented", ".png", "depth_augmented_path"),
+    ("bev_semantics", ".png", "bev_semantics_path"),
+    ("bev_semantics_augmented", ".png", "bev_semantics_augmented_path"),
+    ("lidar", ".laz", "lidar_path"),
+)
+
+#: Per-frame measurement keys copied as they are: (measurement key, column, arrow type).
+MEASUREMENT_COLUMNS = (
+    ("steer", "steer", pa.float64()),
+    ("throttle", "throttle", pa.float64()),
+    ("speed_limit", "speed_limit", pa.float64()),
+    ("junction", "junction", pa.bool_()),
+    ("vehicle_hazard", "vehicle_hazard", pa.bool_()),
+    ("light_hazard", "light_hazard", pa.bool_()),
+    ("walker_hazard", "walker_hazard", pa.bool_()),
+    ("stop_sign_hazard", "stop_sign_hazard", pa.bool_()),
+    ("stop_sign_close", "stop_sign_close", pa.bool_()),
+    ("walker_close", "walker_close", pa.bool_()),
+    ("changed_route", "changed_route", pa.bool_()),
+    ("control_brake", "control_brake", pa.bool_()),
+    ("command", "command", pa.int32()),
+    ("next_command", "next_command", pa.int32()),
+    ("theta", "theta", pa.float64()),
+    ("angle", "angle", pa.float64()),
+    ("speed_reduced_by_obj_type", "speed_reduced_by_obj_type", pa.string()),
+    ("speed_reduced_by_obj_distance", "speed_reduced_by_obj_distance", pa.float64()),
+    ("target_point", "target_point", POINT),
+    ("target_point_next", "target_point_next", POINT),
+    ("aim_wp", "aim_wp", POINT),
+)
+
+#: Route-level columns, the same on every row of a route.
+ROUTE_FIELDS = [
+    pa.field("route_completion", pa.float64()),  # scores.score_route, percent
+    pa.field("route_penalty", pa.float64()),  # scores.score_penalty
+    pa.field("num_infractions", pa.int32()),
+    *[pa.field(f"infractions_{kind}", pa.int32()) for kind in INFRACTION_KINDS],
+]
+
+
+def pdm_lite_schema() -> pa.Schema:
+    """Arrow schema of a PDM-Lite manifest, in column order."""
+    fields = base_fields()
+    fields += ROUTE_FIELDS
+    fields += [pa.field("x", pa.float64()), pa.field("y", pa.float64())]  # pos_global
+    fields += [pa.field(column, arrow_type) for _, column, arrow_type in MEASUREMENT_COLUMNS]
+    fields += [pa.field(column, pa.string()) for _, _, column in SENSOR_FOLDERS]
+    return pa.schema(fields)
