@@ -1,0 +1,33 @@
+"""Shared fixtures: datasets built on disk by the same generator `datacur synth` uses."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_manifest.py"
+
+
+@pytest.fixture
+def make_dataset(tmp_path_factory):
+    """Factory: make_dataset(routes=4, seed=0, faults=False, **options) -> dataset root on disk."""
+
+    def make(routes: int = 4, seed: int = 0, faults: bool = False, **options) -> Path:
+        from datacur.synth import synthesize
+
+        root = tmp_path_factory.mktemp("dataset") / "data"
+        synthesize(root, routes=routes, seed=seed, faults=faults, **options)
+        return root
+
+    return make
+
+
+def check_manifest(path: Path, *flags: str) -> None:
+    """Assert that `path` meets the contract, with the checker from ../shared/tools."""
+    if not CHECKER.is_file():
+        pytest.fail(f"contract checker not found at {CHECKER}")
+    result = subprocess.run([sys.executable, str(CHECKER), str(path), *flags], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
