@@ -6,6 +6,7 @@ with plain pyarrow, polars or pandas; this module adds validation, atomic writes
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import tempfile
@@ -80,7 +81,9 @@ def new_metadata(fmt: str, roots: Sequence[str], fps: float, routes: list[dict],
     }
 
 
-def lineage_step(command: str, parameters: dict[str, Any], rows_in: int | None, rows_out: int, **extra) -> dict:
+def lineage_step(
+    command: str, parameters: dict[str, Any], rows_in: int | None, rows_out: int, **extra
+) -> dict:
     """One lineage entry: what was run, with which parameters, and rows in and out."""
     return {
         "command": command,
@@ -108,14 +111,20 @@ def read_metadata(path: str | os.PathLike) -> dict:
     try:
         schema = pq.read_schema(path)
     except (pa.ArrowException, OSError) as error:
-        raise ManifestError(f"{path}: not a Parquet file ({error}); give a manifest written by datacur index") from None
+        raise ManifestError(
+            f"{path}: not a Parquet file ({error}); give a manifest written by datacur index"
+        ) from None
     raw = (schema.metadata or {}).get(METADATA_KEY)
     if raw is None:
-        raise ManifestError(f"{path}: Parquet file without datacur metadata; create a manifest with `datacur index`")
+        raise ManifestError(
+            f"{path}: Parquet file without datacur metadata; create a manifest with `datacur index`"
+        )
     try:
         metadata = json.loads(raw)
     except ValueError:
-        raise ManifestError(f"{path}: the datacur metadata is not valid JSON; re-create it with `datacur index`") from None
+        raise ManifestError(
+            f"{path}: the datacur metadata is not valid JSON; re-create it with `datacur index`"
+        ) from None
     version = metadata.get("schema_version")
     if version not in SUPPORTED_SCHEMA_VERSIONS:
         raise ManifestError(
@@ -196,7 +205,8 @@ class ManifestWriter:
         except OSError as error:
             raise OutputError(f"cannot write {self.path}: {error.strerror or error}") from None
         self._tmp = Path(tmp)
-        self._writer = pq.ParquetWriter(self._tmp, self.schema, compression="zstd")
+        # The Arrow schema (which carries our metadata) is stored by hand at close, once the metadata is known.
+        self._writer = pq.ParquetWriter(self._tmp, self.schema, compression="zstd", store_schema=False)
         return self
 
     def write(self, table: pa.Table | pl.DataFrame) -> None:
@@ -211,7 +221,11 @@ class ManifestWriter:
             if exc_type is None:
                 if self.metadata is None:
                     raise ValueError("ManifestWriter closed without metadata")
-                self._writer.add_key_value_metadata({METADATA_KEY: _encode_metadata(self.metadata)})
+                encoded = _encode_metadata(self.metadata)
+                arrow_schema = self.schema.with_metadata({METADATA_KEY: encoded}).serialize().to_pybytes()
+                self._writer.add_key_value_metadata(
+                    {b"ARROW:schema": base64.b64encode(arrow_schema), METADATA_KEY: encoded}
+                )
             self._writer.close()
             if exc_type is None:
                 os.replace(self._tmp, self.path)

@@ -1,0 +1,213 @@
+"""`index_dataset`: scan route folders in parallel worker processes and stream them into a manifest.
+
+Routes are read in worker processes (one route per task) and their tables written, in route order,
+straight into the Parquet writer, so memory holds a few routes at a time, not the dataset. When the
+output already is a manifest of the same roots and format, routes whose files did not change
+(same fingerprint) are copied from it instead of being read again.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from datacur.errors import ManifestError, ScanError
+from datacur.manifest import ManifestWriter, lineage_step, new_metadata, read_metadata
+from datacur.plugins import SCANNERS, load_plugin, plugin_names
+from datacur.scanners import RouteScan, Scanner
+
+#: progress(routes_done, routes_total, frames_done)
+Progress = Callable[[int, int, int], None]
+
+
+@dataclass
+class IndexSummary:
+    """What `index_dataset` did: counts for the terminal summary and for tests."""
+
+    output: Path
+    format: str
+    routes: int = 0
+    routes_read: int = 0
+    routes_reused: int = 0
+    frames: int = 0
+    invalid_frames: int = 0
+    error_kinds: dict[str, int] = field(default_factory=dict)
+    empty_routes: int = 0
+    route_errors: int = 0
+    seconds: float = 0.0
+
+
+def default_output(roots: Sequence[str | os.PathLike]) -> Path:
+    """`manifests/<root folder name>.parquet`, after the first root."""
+    return Path("manifests") / f"{Path(roots[0]).resolve().name}.parquet"
+
+
+def detect_format(root: Path) -> str:
+    """The name of the first installed scanner that recognises `root`."""
+    for name in plugin_names(SCANNERS):
+        if load_plugin(SCANNERS, name).detect(root):
+            return name
+    raise ScanError(
+        f"{root}: no known dataset layout found (looked for: {', '.join(plugin_names(SCANNERS))}); "
+        "check the path, or force a format with --format"
+    )
+
+
+def _scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, RouteScan | None, dict]:
+    """Worker: fingerprint one route; read it unless the fingerprint matches the previous manifest's."""
+    scanner, root, route_dir, old_fingerprint = task
+    try:
+        fingerprint = scanner.fingerprint(Path(route_dir))
+        if old_fingerprint is not None and fingerprint == old_fingerprint:
+            return "reused", None, {"fingerprint": fingerprint}
+        scan = scanner.scan_route(Path(root), Path(route_dir))
+    except Exception as error:  # a route that cannot be read at all is recorded, never fatal
+        route = Path(route_dir).relative_to(root).as_posix()
+        info = {"route": route, "root": root, "frames": 0, "error": f"route could not be read: {error}"}
+        return "failed", None, info
+    scan.info["fingerprint"] = fingerprint
+    return "scanned", scan, scan.info
+
+
+def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Schema) -> dict | None:
+    """The metadata of `output` if it is a manifest we can reuse routes from, else None."""
+    if not output.is_file():
+        return None
+    try:
+        metadata = read_metadata(output)
+    except ManifestError:
+        return None
+    if (
+        metadata.get("format") != fmt
+        or metadata.get("roots") != roots
+        or metadata.get("lineage", [{}])[-1].get("command") != "index"
+    ):
+        return None
+    if pq.read_schema(output).remove_metadata() != schema:
+        return None
+    return metadata
+
+
+def _route_slices(path: Path) -> tuple[pa.Table, dict[tuple[str, str], tuple[int, int]]]:
+    """The previous manifest's table and, per (root, route), its (offset, length) row range."""
+    table = pq.read_table(path)
+    keys = (
+        pl.from_arrow(table.select(["root", "route"]))
+        .with_row_index("row")
+        .group_by("root", "route", maintain_order=True)
+        .agg(pl.col("row").min().alias("start"), pl.len().alias("length"))
+    )
+    slices = {(r["root"], r["route"]): (r["start"], r["length"]) for r in keys.iter_rows(named=True)}
+    return table, slices
+
+
+def index_dataset(
+    roots: Sequence[str | os.PathLike],
+    output: str | os.PathLike | None = None,
+    fmt: str = "auto",
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> IndexSummary:
+    """Index the route folders under `roots` into one manifest at `output`; returns a summary."""
+    started = time.perf_counter()
+    roots = [str(root) for root in roots]
+    if not roots:
+        raise ScanError("give at least one dataset root")
+    for root in roots:
+        if not Path(root).is_dir():
+            raise ScanError(f"{root}: not a folder")
+    output = Path(output) if output is not None else default_output(roots)
+    if fmt == "auto":
+        fmt = detect_format(Path(roots[0]))
+    scanner: Scanner = load_plugin(SCANNERS, fmt)
+    schema = scanner.schema()
+
+    tasks, seen = [], {}
+    for root in roots:
+        routes = scanner.find_routes(Path(root))
+        if not routes:
+            raise ScanError(f"{root}: no {fmt} route folders found; check the path or the --format")
+        for route_dir in routes:
+            route = route_dir.relative_to(root).as_posix()
+            if route in seen:
+                raise ScanError(
+                    f"route {route} is in both {seen[route]} and {root}; index each copy separately"
+                )
+            seen[route] = root
+            tasks.append((root, str(route_dir)))
+
+    previous = _previous_manifest(output, fmt, roots, schema)
+    old_fingerprints = {
+        (r.get("root"), r["route"]): r.get("fingerprint") for r in (previous or {}).get("routes", [])
+    }
+    old_routes = {(r.get("root"), r["route"]): r for r in (previous or {}).get("routes", [])}
+    jobs = [
+        (scanner, root, route_dir, old_fingerprints.get((root, Path(route_dir).relative_to(root).as_posix())))
+        for root, route_dir in tasks
+    ]
+
+    summary = IndexSummary(output=output, format=fmt, routes=len(jobs))
+    old_table, old_slices = None, {}
+    route_infos: list[dict] = []
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    with ManifestWriter(output, schema) as writer:
+        for done, (kind, scan, info) in enumerate(_run(jobs, workers), start=1):
+            _, root, route_dir, _ = jobs[done - 1]
+            key = (root, Path(route_dir).relative_to(root).as_posix())
+            if kind == "reused":
+                if old_table is None:
+                    old_table, old_slices = _route_slices(output)
+                start, length = old_slices.get(key, (0, 0))
+                writer.write(old_table.slice(start, length))
+                info = {**old_routes[key], **info}
+                summary.routes_reused += 1
+            else:
+                if scan is not None:
+                    writer.write(scan.table)
+                summary.routes_read += 1
+            route_infos.append(info)
+            _count(summary, info)
+            if progress is not None:
+                progress(done, len(jobs), summary.frames)
+        summary.seconds = time.perf_counter() - started
+        parameters = {"roots": roots, "format": fmt, "workers": workers, "output": str(output)}
+        step = lineage_step(
+            "index",
+            parameters,
+            None,
+            writer.rows,
+            routes_read=summary.routes_read,
+            routes_reused=summary.routes_reused,
+            seconds=round(summary.seconds, 3),
+        )
+        writer.metadata = new_metadata(fmt, roots, scanner.fps, route_infos, [step])
+    return summary
+
+
+def _count(summary: IndexSummary, info: dict) -> None:
+    frames = info.get("frames") or 0
+    summary.frames += frames
+    summary.invalid_frames += info.get("invalid_frames") or 0
+    for kind, count in (info.get("error_kinds") or {}).items():
+        summary.error_kinds[kind] = summary.error_kinds.get(kind, 0) + count
+    summary.empty_routes += frames == 0
+    summary.route_errors += bool(info.get("error"))
+
+
+def _run(jobs: list, workers: int):
+    """Results of `_scan_task` over `jobs`, in order; in this process when workers == 1."""
+    if workers == 1:
+        yield from map(_scan_task, jobs)
+        return
+    # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(workers) as pool:
+        yield from pool.imap(_scan_task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))

@@ -1,0 +1,50 @@
+"""Building a route's Arrow table from per-frame Python values, robust to odd values in the data."""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+
+def _to_array(values: list, arrow_type: pa.DataType) -> pa.Array:
+    """An Arrow array of `values`; a value that does not fit the type becomes null instead of failing."""
+    try:
+        return pa.array(values, type=arrow_type)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
+        return pa.array([_scalar_or_none(v, arrow_type) for v in values], type=arrow_type)
+
+
+def _scalar_or_none(value, arrow_type: pa.DataType):
+    try:
+        pa.scalar(value, type=arrow_type)
+        return value
+    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
+        return None
+
+
+def build_table(
+    schema: pa.Schema,
+    frames: list[int],
+    errors: list[tuple[str, str] | None],
+    route_values: dict,
+    paths: dict[str, list],
+    frame_columns: dict[str, list],
+) -> pa.Table:
+    """One row per frame: frame/valid/error columns, route-level constants, per-frame values, paths."""
+    count = len(frames)
+    per_frame = {
+        "frame": frames,
+        "valid": [e is None for e in errors],
+        "error": [e[1] if e else None for e in errors],
+        "error_kind": [e[0] if e else None for e in errors],
+        **frame_columns,
+        **paths,
+    }
+    arrays = []
+    for field in schema:
+        if field.name in per_frame:
+            arrays.append(_to_array(per_frame[field.name], field.type))
+        elif field.name in route_values:
+            arrays.append(_to_array([route_values[field.name]] * count, field.type))
+        else:
+            arrays.append(pa.nulls(count, type=field.type))
+    return pa.Table.from_arrays(arrays, schema=schema)
