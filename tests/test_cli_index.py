@@ -1,0 +1,66 @@
+import pytest
+from click.testing import CliRunner
+from conftest import check_manifest
+from pdm_routes import results, write_route
+
+from datacur.cli import cli
+
+ROUTE = "Accident/Town12_Rep0_1044_0_route0_11_27_14_03_59"
+
+
+@pytest.fixture
+def dataset(tmp_path):
+    root = tmp_path / "data"
+    folder = write_route(root, ROUTE, frames=3, results=results())
+    (folder / "measurements" / "0002.json.gz").write_bytes(b"not gzip")
+    return root
+
+
+def run(*args):
+    return CliRunner().invoke(cli, list(map(str, args)))
+
+
+def test_index_writes_a_manifest_and_a_summary(dataset, tmp_path):
+    out = tmp_path / "out" / "m.parquet"
+    result = run("index", dataset, "-o", out, "--workers", "1")
+    assert result.exit_code == 0, result.output
+    assert "indexed 1 routes, 3 frames (1 invalid: bad_gzip 1)" in result.output
+    check_manifest(out)
+    again = run("index", dataset, "-o", out, "--workers", "1")
+    assert "(0 read, 1 unchanged)" in again.output
+
+
+def test_default_output_is_under_manifests(dataset, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = run("index", dataset, "--quiet", "--format", "pdm-lite")
+    assert result.exit_code == 0 and result.output == ""
+    check_manifest(tmp_path / "manifests" / "data.parquet")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["index"], "Missing argument 'ROOTS...'"),
+        (["index", "/no/such/folder"], "does not exist"),
+        (["index", "{data}", "--workers", "0"], "0 is not in the range x>=1"),
+        (["index", "{data}", "--workers", "two"], "'two' is not a valid integer"),
+        (["index", "{data}", "--format", "pdm_lite"], "Did you mean 'pdm-lite'?"),
+    ],
+)
+def test_usage_errors_exit_2(dataset, args, message):
+    result = run(*[a.format(data=dataset) for a in args])
+    assert result.exit_code == 2 and message in result.output
+
+
+def test_data_problems_exit_1_with_one_line(tmp_path):
+    (tmp_path / "empty").mkdir()
+    result = run("index", tmp_path / "empty", "-o", tmp_path / "m.parquet")
+    assert result.exit_code == 1 and result.output.count("\n") == 1
+    assert result.output.startswith("error: ") and "no known dataset layout" in result.output
+
+
+def test_unwritable_output_exits_1(dataset, tmp_path):
+    (tmp_path / "file").write_text("x")
+    result = run("index", dataset, "-o", tmp_path / "file" / "m.parquet", "--workers", "1")
+    assert result.exit_code == 1 and result.output.startswith("error: cannot write")
+    assert "Traceback" not in result.output

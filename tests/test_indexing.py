@@ -1,0 +1,103 @@
+import os
+
+import polars as pl
+import pytest
+from conftest import check_manifest
+from pdm_routes import results, write_json_gz, write_route
+
+from datacur.errors import ScanError
+from datacur.indexing import default_output, detect_format, index_dataset
+from datacur.manifest import read_manifest, read_metadata
+
+A = "Accident/Town12_Rep0_1044_0_route0_11_27_14_03_59"
+B = "HighwayCutIn/Town13_Rep1_2000_0_route4_11_27_15_00_00"
+EMPTY = "HighwayCutIn/FAILED_Town13_Rep0_2001_0_route5_11_27_15_00_00"
+
+
+@pytest.fixture
+def dataset(tmp_path):
+    root = tmp_path / "data"
+    write_route(root, A, frames=4, results=results("Perfect"))
+    folder = write_route(
+        root, B, frames=3, results=results("Failed - Agent timed out", 20.0, route_timeout=1)
+    )
+    (folder / "measurements" / "0001.json.gz").write_bytes(b"")
+    (root / EMPTY).mkdir(parents=True)
+    (root / "README.txt").write_text("stray")
+    return root
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_index_writes_every_frame_and_every_route(dataset, tmp_path, workers):
+    out = tmp_path / "m.parquet"
+    summary = index_dataset([dataset], out, workers=workers)
+    frame = read_manifest(out)
+    assert frame.height == 7 == summary.frames
+    assert frame["route"].to_list() == [A] * 4 + [B] * 3
+    assert frame.filter(~pl.col("valid"))["error_kind"].to_list() == ["empty_file"]
+    assert summary.invalid_frames == 1 and summary.error_kinds == {"empty_file": 1}
+    assert summary.routes == 3 and summary.empty_routes == 1
+    meta = read_metadata(out)
+    assert [r["route"] for r in meta["routes"]] == [A, EMPTY, B]
+    assert meta["routes"][1]["error"] == "empty route folder"
+    assert meta["format"] == "pdm-lite" and meta["root"] == str(dataset) and meta["fps"] == 4.0
+    assert meta["lineage"][0]["command"] == "index" and meta["lineage"][0]["rows_out"] == 7
+    check_manifest(out)
+
+
+def test_reindex_reads_only_changed_routes(dataset, tmp_path):
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    first = read_manifest(out)
+    again = index_dataset([dataset], out, workers=1)
+    assert (again.routes_read, again.routes_reused) == (0, 3)
+    assert read_manifest(out).equals(first, null_equal=True)
+    measurements = dataset / B / "measurements" / "0001.json.gz"
+    write_json_gz(measurements, {"speed": 1.0, "target_speed": 2.0, "brake": False, "route": [[1.0, 0.0]]})
+    os.utime(measurements, ns=(1, 1))
+    changed = index_dataset([dataset], out, workers=2)
+    assert (changed.routes_read, changed.routes_reused) == (1, 2)
+    after = read_manifest(out)
+    assert after.height == 7 and after.filter(pl.col("route") == B)["valid"].all()
+    assert after.filter(pl.col("route") == A).equals(first.filter(pl.col("route") == A), null_equal=True)
+    check_manifest(out)
+
+
+def test_new_and_removed_routes_are_picked_up(dataset, tmp_path):
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    write_route(dataset, "Accident/Town01_Rep0_9_0_route1_01_01_00_00_00", frames=2, results=results())
+    summary = index_dataset([dataset], out, workers=1)
+    assert (summary.routes, summary.routes_read) == (4, 1) and read_manifest(out).height == 9
+
+
+def test_several_roots_in_one_manifest(dataset, tmp_path):
+    other = tmp_path / "other"
+    write_route(other, "Accident/Town05_Rep0_1_0_route0_01_01_00_00_00", frames=2, results=results())
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset, other], out, workers=1)
+    frame = read_manifest(out)
+    assert frame.height == 9 and set(frame["root"]) == {str(dataset), str(other)}
+    assert read_metadata(out)["roots"] == [str(dataset), str(other)]
+    with pytest.raises(ScanError, match="is in both"):
+        index_dataset([dataset, dataset], tmp_path / "dup.parquet", workers=1)
+
+
+def test_root_without_routes_and_unknown_layout(tmp_path):
+    (tmp_path / "nothing" / "here").mkdir(parents=True)
+    with pytest.raises(ScanError, match="no known dataset layout"):
+        index_dataset([tmp_path / "nothing"], tmp_path / "m.parquet")
+    with pytest.raises(ScanError, match="no pdm-lite route folders"):
+        index_dataset([tmp_path / "nothing"], tmp_path / "m.parquet", fmt="pdm-lite")
+    assert not (tmp_path / "m.parquet").exists()
+
+
+def test_default_output_and_detection(dataset):
+    assert default_output([dataset]).as_posix() == "manifests/data.parquet"
+    assert detect_format(dataset) == "pdm-lite"
+
+
+def test_progress_is_reported_per_route(dataset, tmp_path):
+    calls = []
+    index_dataset([dataset], tmp_path / "m.parquet", workers=1, progress=lambda *a: calls.append(a))
+    assert calls == [(1, 3, 4), (2, 3, 4), (3, 3, 7)]

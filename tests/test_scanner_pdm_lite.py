@@ -1,0 +1,138 @@
+import gzip
+
+import pytest
+from pdm_routes import results, sample_measurements, write_json_gz, write_route
+
+from datacur.scanners.pdm_lite import SCANNER
+from datacur.scanners.pdm_lite_schema import pdm_lite_schema
+
+ROUTE = "Accident/Town12_Rep3_1044_0_route0_11_27_14_03_59"
+
+
+def scan(root, route=ROUTE):
+    result = SCANNER.scan_route(root, root / route)
+    return result.table.to_pylist(), result.info
+
+
+def test_valid_route_has_all_columns_and_labels(tmp_path):
+    write_route(tmp_path, ROUTE, frames=3, results=results("Completed", 70.0, collisions_vehicle=1))
+    rows, info = scan(tmp_path)
+    assert [r["frame"] for r in rows] == [0, 1, 2]
+    first = rows[0]
+    sample = sample_measurements()
+    assert first["valid"] and first["error"] is None
+    assert (first["route"], first["scenario"], first["town"], first["repetition"]) == (
+        ROUTE,
+        "Accident",
+        "Town12",
+        3,
+    )
+    assert first["target_speed"] == sample["target_speed"] and first["brake"] is False
+    assert first["checkpoints"] == sample["route"] and len(first["checkpoints"]) == 20
+    assert (first["x"], first["y"]) == tuple(sample["pos_global"])
+    assert first["target_point"] == sample["target_point"] and first["command"] == 4
+    assert first["route_status"] == "Completed" and first["route_score"] == 70.0
+    assert first["infractions_collisions_vehicle"] == 1 and first["num_infractions"] == 1
+    assert first["measurements_path"] == f"{ROUTE}/measurements/0000.json.gz"
+    assert first["rgb_path"] == f"{ROUTE}/rgb/0000.jpg" and first["depth_path"] is None
+    assert info["frames"] == 3 and info["invalid_frames"] == 0 and info["status"] == "Completed"
+    assert SCANNER.scan_route(tmp_path, tmp_path / ROUTE).table.schema == pdm_lite_schema()
+
+
+@pytest.mark.parametrize(
+    ("content", "kind", "message"),
+    [
+        (b"", "empty_file", "empty file"),
+        (gzip.compress(b'{"speed": 1.0', mtime=0), "bad_json", "bad JSON"),
+        (gzip.compress(b'{"speed": 1.0}' * 50, mtime=0)[:30], "truncated_gzip", "truncated gzip"),
+        (b"this is not gzip", "bad_gzip", "not a valid gzip"),
+        (gzip.compress(b"[1, 2]", mtime=0), "bad_fields", "not an object"),
+        (
+            gzip.compress(b'{"speed": 1.0}', mtime=0),
+            "bad_fields",
+            "missing key(s): target_speed, brake, route",
+        ),
+    ],
+)
+def test_each_broken_file_is_an_invalid_row_with_its_error(tmp_path, content, kind, message):
+    folder = write_route(tmp_path, ROUTE, frames=4, results=results())
+    (folder / "measurements" / "0002.json.gz").write_bytes(content)
+    rows, info = scan(tmp_path)
+    assert len(rows) == 4
+    assert [r["valid"] for r in rows] == [True, True, False, True]
+    assert rows[2]["error_kind"] == kind and message in rows[2]["error"]
+    assert rows[2]["target_speed"] is None and rows[2]["rgb_path"].endswith("0002.jpg")
+    assert info["invalid_frames"] == 1 and info["error_kinds"] == {kind: 1}
+
+
+def test_bad_route_points_are_invalid_not_a_crash(tmp_path):
+    write_route(tmp_path, ROUTE, frames=2, results=results(), route=[[1.0, 2.0, 3.0]])
+    rows, _ = scan(tmp_path)
+    assert not rows[0]["valid"] and "list of [x, y] points" in rows[0]["error"]
+
+
+def test_missing_measurements_frame_seen_in_other_sensors_is_kept(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=3, results=results())
+    (folder / "measurements" / "0001.json.gz").unlink()
+    (folder / "rgb" / "0007.jpg").write_bytes(b"\xff\xd8\xff")
+    rows, _ = scan(tmp_path)
+    assert [r["frame"] for r in rows] == [0, 1, 2, 7]
+    assert rows[1]["error_kind"] == "missing_file" and "rgb, lidar" in rows[1]["error"]
+    assert rows[3]["error"] == "no measurements file (frame seen in rgb)"
+
+
+def test_odd_value_types_become_null_not_a_crash(tmp_path):
+    write_route(tmp_path, ROUTE, frames=2, results=results(), steer="left", command=None)
+    rows, _ = scan(tmp_path)
+    assert rows[0]["valid"] and rows[0]["steer"] is None and rows[0]["command"] is None
+
+
+def test_routes_without_results_or_frames(tmp_path):
+    write_route(tmp_path, ROUTE, frames=2)
+    rows, info = scan(tmp_path)
+    assert (
+        rows[0]["route_status"] is None and info["error"] == "no results.json.gz" and not info["has_results"]
+    )
+    empty = tmp_path / "Accident" / "FAILED_Town01_Rep0_x_route1_01_01_00_00_00"
+    empty.mkdir()
+    rows, info = scan(tmp_path, empty.relative_to(tmp_path).as_posix())
+    assert rows == [] and info["error"] == "empty route folder" and info["failed_folder"]
+
+
+def test_unreadable_results_is_reported(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=1)
+    (folder / "results.json.gz").write_bytes(b"garbage")
+    _, info = scan(tmp_path)
+    assert info["error"].startswith("results.json.gz: not a valid gzip")
+
+
+def test_find_routes_at_any_depth_ignoring_stray_files(tmp_path):
+    write_route(tmp_path, ROUTE, frames=1, results=results())
+    write_route(tmp_path, "set_b/Accident/Town01_Rep0_9_0_route2_01_01_00_00_00", frames=1)
+    write_route(tmp_path, "HighwayCutIn/some_renamed_folder", frames=1)  # found by its contents
+    (tmp_path / "Accident" / "Town02_Rep0_x_route9_01_01_00_00_00").mkdir()  # found by its name
+    (tmp_path / "Accident" / ".DS_Store").write_text("x")
+    (tmp_path / "notes.txt").write_text("x")
+    (tmp_path / ".git" / "objects").mkdir(parents=True)
+    (tmp_path / "Empty_scenario_folder").mkdir()
+    found = [p.relative_to(tmp_path).as_posix() for p in SCANNER.find_routes(tmp_path)]
+    assert found == [
+        "Accident/Town02_Rep0_x_route9_01_01_00_00_00",
+        ROUTE,
+        "HighwayCutIn/some_renamed_folder",
+        "set_b/Accident/Town01_Rep0_9_0_route2_01_01_00_00_00",
+    ]
+    assert SCANNER.detect(tmp_path) and not SCANNER.detect(tmp_path / "Empty_scenario_folder")
+
+
+def test_fingerprint_changes_when_a_file_changes(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=2, results=results())
+    before = SCANNER.fingerprint(folder)
+    assert SCANNER.fingerprint(folder) == before
+    write_json_gz(
+        folder / "measurements" / "0001.json.gz", {**sample_measurements(), "speed": 99.0, "pad": "x" * 9}
+    )
+    assert SCANNER.fingerprint(folder) != before
+    changed = SCANNER.fingerprint(folder)
+    (folder / "rgb" / "0009.jpg").write_bytes(b"\xff\xd8\xff")
+    assert SCANNER.fingerprint(folder) != changed
