@@ -1,0 +1,333 @@
+"""Class weights of a manifest's target-speed labels (TF++'s balancing and variants).
+
+`compute_weights` builds the weights.json document: hard counts with TF++'s +1 per class, the
+balanced weights `N / (K * n_c)`, the two-hot histogram, the split of class 0 into braking and
+waiting frames, and the output of each analyzer plugin. Only valid frames count (and only kept ones
+when the manifest has a `kept` column, as a `--keep-all` filter output does).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from datacur.analyzers.base import LabelTable, parse_spec, resolve_parameters
+from datacur.errors import DatacurError, ManifestError, OutputError, PluginError
+from datacur.labels import SPEED_CLASSES, label_problems, speed_class_index, two_hot_parts, validate_classes
+from datacur.manifest import require_columns
+from datacur.plugins import ANALYZERS, load_plugin
+
+#: Analyzers run when none are named.
+DEFAULT_ANALYZERS = (
+    "class-frequency",
+    "two-hot-histogram",
+    "soft-class-frequency",
+    "inverse-sqrt",
+    "effective-number",
+)
+
+#: Columns every weighting reads.
+LABEL_COLUMNS = ("valid", "target_speed", "brake")
+
+#: Flags that tell why the expert brakes; any of them set means "braking for a hazard".
+HAZARD_COLUMNS = ("vehicle_hazard", "light_hazard", "walker_hazard", "stop_sign_hazard")
+
+#: Columns the class-0 breakdown reads when present.
+BREAKDOWN_COLUMNS = ("kept", "speed", *HAZARD_COLUMNS)
+
+#: Below or at this ego speed (m/s) a braking frame counts as standing (waiting), above as moving.
+STANDING_SPEED = 0.1
+
+NOTE = (
+    "The paper (Zimmerlin et al., Hidden Biases of End-to-End Driving Datasets) found that TF++ "
+    "drives better without these frequency weights (85 vs 82 driving score): class 0 mixes many "
+    "redundant waiting frames with few crucial braking frames, so its low weight also down-weights "
+    "the frames where the car must start braking. See class_zero for this manifest's split."
+)
+
+
+# --- weight formulas ----------------------------------------------------------------------------
+
+
+def balanced_weights(counts: Sequence[float]) -> np.ndarray:
+    """TF++'s (scikit-learn's "balanced") weights `N / (K * n_c)`, N = sum of counts, K classes."""
+    counts = np.asarray(counts, dtype=np.float64)
+    return counts.sum() / (counts.size * counts)
+
+
+def _per_frame_mean_one(raw: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Scale `raw` so that sum(n_c * w_c) = N: the mean weight per counted frame is 1, as balanced has."""
+    return raw * counts.sum() / (counts * raw).sum()
+
+
+def inverse_sqrt_weights(counts: Sequence[float]) -> np.ndarray:
+    """`w_c` proportional to `1 / sqrt(n_c)`, scaled so the mean weight per frame is 1."""
+    counts = np.asarray(counts, dtype=np.float64)
+    return _per_frame_mean_one(1.0 / np.sqrt(counts), counts)
+
+
+def effective_numbers(counts: Sequence[float], beta: float) -> np.ndarray:
+    """Cui et al. (2019) effective number of samples `(1 - beta^n_c) / (1 - beta)`."""
+    counts = np.asarray(counts, dtype=np.float64)
+    return -np.expm1(counts * np.log(beta)) / (1.0 - beta) if beta > 0 else np.ones_like(counts)
+
+
+def effective_number_weights(counts: Sequence[float], beta: float = 0.999) -> np.ndarray:
+    """`w_c` proportional to 1 / effective number, scaled so the mean weight per frame is 1."""
+    counts = np.asarray(counts, dtype=np.float64)
+    return _per_frame_mean_one(1.0 / effective_numbers(counts, beta), counts)
+
+
+# --- labels of a manifest -----------------------------------------------------------------------
+
+
+def _classes(classes: Sequence[float]) -> np.ndarray:
+    try:
+        return validate_classes(classes)
+    except ValueError as error:
+        raise DatacurError(f"bad speed classes: {error}") from None
+
+
+def _true(frame: pl.DataFrame, column: str) -> np.ndarray:
+    return frame.get_column(column).cast(pl.Boolean).fill_null(False).to_numpy()
+
+
+def label_table(frame: pl.DataFrame, classes: Sequence[float] = SPEED_CLASSES) -> tuple[LabelTable, dict]:
+    """The labels of `frame` and a summary of which rows count and why others do not.
+
+    ManifestError when the label columns are missing, or nothing is left to count.
+    """
+    array = _classes(classes)
+    require_columns(frame.columns, LABEL_COLUMNS, "weighting")
+    if frame.height == 0:
+        raise ManifestError("the manifest has no rows; there is nothing to weight")
+    valid = _true(frame, "valid")
+    kept = _true(frame, "kept") if "kept" in frame.columns else np.ones(frame.height, dtype=bool)
+    eligible = valid & kept
+    if not eligible.any():
+        what = "valid, kept" if "kept" in frame.columns else "valid"
+        raise ManifestError(f"the manifest has no {what} frames; there is nothing to weight")
+    target_speed, brake = frame.get_column("target_speed"), frame.get_column("brake")
+    if target_speed.filter(pl.Series(eligible)).null_count() == int(eligible.sum()):
+        raise ManifestError(
+            "the manifest has no target speed labels (target_speed is null on every valid frame)"
+        )
+    problems = label_problems(target_speed, brake)
+    invalid = problems["missing_brake"] | problems["missing_target_speed"] | problems["negative_target_speed"]
+    counted = eligible & ~invalid
+    if not counted.any():
+        raise ManifestError("no valid frame has a usable speed label (brake and a target speed >= 0)")
+    class_index = np.where(counted, speed_class_index(target_speed, brake, array), -1)
+    lower, upper, lower_mass, upper_mass, _ = two_hot_parts(target_speed, brake, array)
+    lower_mass, upper_mass = np.where(counted, lower_mass, 0.0), np.where(counted, upper_mass, 0.0)
+    size = array.size
+    labels = LabelTable(
+        frame=frame,
+        counted=counted,
+        classes=array,
+        class_index=class_index,
+        lower=lower,
+        upper=upper,
+        lower_mass=lower_mass,
+        upper_mass=upper_mass,
+        hard_counts=np.bincount(class_index[counted], minlength=size).astype(np.int64) + 1,
+        soft_counts=np.bincount(lower, lower_mass, minlength=size)
+        + np.bincount(upper, upper_mass, minlength=size),
+    )
+    summary = {
+        "rows": frame.height,
+        "counted": "valid frames with kept = true" if "kept" in frame.columns else "valid frames",
+        "excluded": {
+            "invalid_frames": int((~valid).sum()),
+            "not_kept": int((valid & ~kept).sum()),
+            "invalid_labels": int((eligible & invalid).sum()),
+        },
+        "invalid_labels": {reason: int((eligible & mask).sum()) for reason, mask in problems.items()},
+    }
+    return labels, summary
+
+
+def class_zero_breakdown(labels: LabelTable, standing_speed: float = STANDING_SPEED) -> dict[str, Any]:
+    """Split class 0 (braking frames) by hazard flag and by ego motion: the paper's argument.
+
+    A class-0 frame is *moving* when `speed > standing_speed` and *standing* (waiting) when
+    `speed <= standing_speed`; it is *for a hazard* when any of HAZARD_COLUMNS is true.
+    Cells: braking_for_hazard (moving, flag), waiting_for_hazard (standing, flag),
+    braking_without_hazard, waiting_without_hazard; speed_unknown when speed is null or absent.
+    """
+    frame = labels.frame
+    zero = labels.counted & (labels.class_index == 0)
+    total = int(zero.sum())
+    flags = [column for column in HAZARD_COLUMNS if column in frame.columns]
+    hazard = np.zeros(frame.height, dtype=bool)
+    for column in flags:
+        hazard |= _true(frame, column)
+    if "speed" in frame.columns:
+        speed = frame.get_column("speed").cast(pl.Float64).fill_null(np.nan).to_numpy()
+        moving, standing = zero & (speed > standing_speed), zero & (speed <= standing_speed)
+    else:
+        moving = standing = np.zeros(frame.height, dtype=bool)
+    cells = {
+        "braking_for_hazard": moving & hazard,
+        "waiting_for_hazard": standing & hazard,
+        "braking_without_hazard": moving & ~hazard,
+        "waiting_without_hazard": standing & ~hazard,
+    }
+    counts = {name: int(mask.sum()) for name, mask in cells.items()}
+    return {
+        "frames": total,
+        "share_of_frames": total / labels.frames,
+        "standing_speed": standing_speed,
+        "hazard_columns": flags,
+        "hazard": int((zero & hazard).sum()) if flags else None,
+        "no_hazard": int((zero & ~hazard).sum()) if flags else None,
+        "by_flag": {column: int((zero & _true(frame, column)).sum()) for column in flags},
+        "moving": int(moving.sum()),
+        "standing": int(standing.sum()),
+        "speed_unknown": total - int(moving.sum()) - int(standing.sum()),
+        **counts,
+        "shares": {name: (count / total if total else 0.0) for name, count in counts.items()},
+    }
+
+
+# --- analyzers ----------------------------------------------------------------------------------
+
+
+def resolve_analyzers(
+    analyzers: Sequence[str], parameters: Mapping[str, Mapping[str, Any]] | None = None
+) -> list[tuple[str, Any, dict[str, Any]]]:
+    """(name, analyzer, parameters) for each spec `NAME[:key=value,...]`; PluginError if unknown or bad.
+
+    `parameters` maps an analyzer name to extra (typed or text) parameter values.
+    """
+    resolved, seen = [], set()
+    for spec in analyzers:
+        name, raw = parse_spec(spec)
+        if name in seen:
+            raise PluginError(f"analyzer {name!r} is named twice; give its parameters once")
+        seen.add(name)
+        analyzer = load_plugin(ANALYZERS, name)
+        resolved.append(
+            (name, analyzer, resolve_parameters(analyzer, {**(parameters or {}).get(name, {}), **raw}))
+        )
+    return resolved
+
+
+def needed_columns(analyzers: Sequence[str] = DEFAULT_ANALYZERS) -> list[str]:
+    """Columns to read from a manifest for `compute_weights` (some may be absent from a given one)."""
+    columns = [*LABEL_COLUMNS, *BREAKDOWN_COLUMNS]
+    for _, analyzer, _ in resolve_analyzers(analyzers):
+        columns += [column for column in getattr(analyzer, "required_columns", ()) if column not in columns]
+    return columns
+
+
+def _json_ready(value: Any) -> Any:
+    """numpy scalars and arrays as plain Python, for JSON."""
+    if isinstance(value, dict):
+        return {str(key): _json_ready(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(item) for item in value]
+    if isinstance(value, np.ndarray):
+        return _json_ready(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def compute_weights(
+    frame: pl.DataFrame,
+    analyzers: Sequence[str] = DEFAULT_ANALYZERS,
+    classes: Sequence[float] = SPEED_CLASSES,
+    *,
+    parameters: Mapping[str, Mapping[str, Any]] | None = None,
+    standing_speed: float = STANDING_SPEED,
+) -> dict[str, Any]:
+    """The weights.json document of a manifest frame (see docs/weights.md for every key).
+
+    `analyzers` are specs `NAME[:key=value,...]` of plugins in the `datacur.analyzers` group;
+    `parameters` optionally maps an analyzer name to parameter values.
+    """
+    resolved = resolve_analyzers(analyzers, parameters)
+    labels, summary = label_table(frame, classes)
+    per_class = np.bincount(labels.class_index[labels.counted], minlength=labels.n_classes)
+    document = {
+        "classes": labels.classes,
+        "counts": labels.hard_counts,
+        "weights": balanced_weights(labels.hard_counts),
+        "two_hot_histogram": labels.soft_counts,
+        "frames": labels.frames,
+        "frames_per_class": per_class,
+        "shares": per_class / labels.frames,
+        **summary,
+        "class_zero": class_zero_breakdown(labels, standing_speed),
+        "analyzers": {
+            name: {"parameters": params, **analyzer.analyze(labels, **params)}
+            for name, analyzer, params in resolved
+        },
+        "note": NOTE,
+    }
+    return _json_ready(document)
+
+
+def makes_columns(analyzers: Sequence[str]) -> bool:
+    """Whether any of `analyzers` makes per-row columns (has a `columns` method)."""
+    return any(hasattr(analyzer, "columns") for _, analyzer, _ in resolve_analyzers(analyzers))
+
+
+def weight_columns(
+    frame: pl.DataFrame,
+    analyzers: Sequence[str] = ("sample-weights",),
+    classes: Sequence[float] = SPEED_CLASSES,
+    *,
+    parameters: Mapping[str, Mapping[str, Any]] | None = None,
+) -> dict[str, np.ndarray]:
+    """Per-row columns (one value per row of `frame`) of the analyzers that make any, e.g. `sample_weight`.
+
+    When none of `analyzers` makes columns, `sample-weights` with its defaults (or `parameters`) is used.
+    """
+    resolved = [item for item in resolve_analyzers(analyzers, parameters) if hasattr(item[1], "columns")]
+    if not resolved:
+        resolved = resolve_analyzers(["sample-weights"], parameters)
+    labels, _ = label_table(frame, classes)
+    columns: dict[str, np.ndarray] = {}
+    for _, analyzer, params in resolved:
+        columns.update(analyzer.columns(labels, **params))
+    return columns
+
+
+def with_weight_columns(
+    frame: pl.DataFrame,
+    analyzers: Sequence[str] = ("sample-weights",),
+    classes: Sequence[float] = SPEED_CLASSES,
+    *,
+    parameters: Mapping[str, Mapping[str, Any]] | None = None,
+) -> pl.DataFrame:
+    """`frame` with the columns of `weight_columns` added (replacing columns of the same name)."""
+    columns = weight_columns(frame, analyzers, classes, parameters=parameters)
+    return frame.with_columns(pl.Series(name, values) for name, values in columns.items())
+
+
+def write_weights_json(document: Mapping[str, Any], path: str | os.PathLike) -> Path:
+    """Write the weights document as JSON atomically (a temp file beside `path`, then os.replace)."""
+    path = Path(path)
+    text = json.dumps(_json_ready(dict(document)), indent=2, allow_nan=False) + "\n"
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except OSError as error:
+        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
+    finally:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
