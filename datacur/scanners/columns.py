@@ -5,8 +5,10 @@ from __future__ import annotations
 import pyarrow as pa
 
 
-def _to_array(values: list, arrow_type: pa.DataType) -> pa.Array:
+def _to_array(values: list | pa.Array, arrow_type: pa.DataType) -> pa.Array:
     """An Arrow array of `values`; a value that does not fit the type becomes null instead of failing."""
+    if isinstance(values, pa.Array):
+        return values
     try:
         return pa.array(values, type=arrow_type)
     except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):

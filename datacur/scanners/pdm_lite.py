@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pyarrow as pa
 
+from datacur.manifest import POINTS
 from datacur.scanners import RouteScan
 from datacur.scanners.columns import build_table
 from datacur.scanners.pdm_lite_schema import (
@@ -82,21 +83,43 @@ def _integer(value) -> int | None:
 
 
 def _label_problem(measurements) -> str | None:
-    """Why a parsed measurements document cannot give labels, or None."""
+    """Why a parsed measurements document cannot give labels, or None. Cheap: the `route` points are
+    checked in bulk when the route's table is built (`_bad_route_points`)."""
     if not isinstance(measurements, dict):
         return f"measurements is a JSON {type(measurements).__name__}, not an object"
     missing = [key for key in LABEL_KEYS if measurements.get(key) is None]
     if missing:
         return f"missing key(s): {', '.join(missing)}"
-    route = measurements["route"]
-    if not isinstance(route, list) or not all(
-        isinstance(point, list) and len(point) == 2 and all(isinstance(c, int | float) for c in point)
-        for point in route
+    if not isinstance(measurements["speed"], int | float) or not isinstance(
+        measurements["target_speed"], int | float
     ):
-        return "'route' is not a list of [x, y] points"
-    if not all(isinstance(measurements[k], int | float) for k in ("speed", "target_speed")):
         return "'speed' / 'target_speed' are not numbers"
     return None
+
+
+def _is_point_list(route) -> bool:
+    return isinstance(route, list) and all(
+        isinstance(point, list) and len(point) == 2 and all(isinstance(c, int | float) for c in point)
+        for point in route
+    )
+
+
+def _checkpoints(parsed: list[dict], errors: list, frames: list[int], files: dict[int, str]) -> pa.Array:
+    """The `checkpoints` column; frames whose `route` is not a list of [x, y] points are marked invalid
+    (in place). One bulk conversion when all frames are fine, the common case."""
+    try:
+        return pa.array([m.get("route") for m in parsed], type=POINTS)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError):
+        pass
+    for position, measurements in enumerate(parsed):
+        if errors[position] is None and not _is_point_list(measurements["route"]):
+            file_name = files[frames[position]]
+            errors[position] = (
+                "bad_fields",
+                f"measurements/{file_name}: 'route' is not a list of [x, y] points",
+            )
+            parsed[position] = {}
+    return pa.array([m.get("route") for m in parsed], type=POINTS)
 
 
 class PdmLiteScanner:
@@ -147,29 +170,30 @@ class PdmLiteScanner:
         results, results_error = read_results(os.path.join(route_dir, RESULTS))
 
         measurement_files = sensors["measurements"]
-        parsed: list[dict | None] = []
+        parsed: list[dict] = []  # {} for an invalid frame
         errors: list[tuple[str, str] | None] = []
         for frame in frames:
             file_name = measurement_files.get(frame)
             if file_name is None:
                 seen = [folder for folder, found in sensors.items() if frame in found]
-                parsed.append(None)
+                parsed.append({})
                 errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
                 continue
             try:
                 measurements = read_gzip_json(os.path.join(route_dir, "measurements", file_name))
             except FrameFileError as error:
-                parsed.append(None)
+                parsed.append({})
                 errors.append((error.kind, f"measurements/{file_name}: {error}"))
                 continue
             problem = _label_problem(measurements)
             if problem:
-                parsed.append(None)
+                parsed.append({})
                 errors.append(("bad_fields", f"measurements/{file_name}: {problem}"))
             else:
                 parsed.append(measurements)
                 errors.append(None)
 
+        checkpoints = _checkpoints(parsed, errors, frames, measurement_files)
         route_values = {
             "root": str(root),
             "route": route,
@@ -193,7 +217,14 @@ class PdmLiteScanner:
             ]
             for folder, _, column in SENSOR_FOLDERS
         }
-        table = build_table(self.schema(), frames, errors, route_values, paths, _frame_columns(parsed))
+        table = build_table(
+            self.schema(),
+            frames,
+            errors,
+            route_values,
+            paths,
+            {**_frame_columns(parsed), "checkpoints": checkpoints},
+        )
         invalid = sum(1 for e in errors if e is not None)
         error_kinds: dict[str, int] = {}
         for e in errors:
@@ -231,23 +262,19 @@ def _names(route_dir, folder: str) -> list[str]:
         return []
 
 
-def _frame_columns(parsed: list[dict | None]) -> dict[str, list]:
-    """Per-frame label columns from parsed measurements (None for invalid frames)."""
-
-    def column(key):
-        return [m.get(key) if m is not None else None for m in parsed]
-
-    pos = [m.get("pos_global") if m is not None else None for m in parsed]
+def _frame_columns(parsed: list[dict]) -> dict[str, list]:
+    """Per-frame label columns from parsed measurements ({} for invalid frames)."""
+    positions = [m.get("pos_global") for m in parsed]
+    positions = [p if isinstance(p, list) and len(p) == 2 else (None, None) for p in positions]
     columns = {
-        "speed": column("speed"),
-        "target_speed": column("target_speed"),
-        "brake": column("brake"),
-        "checkpoints": column("route"),
-        "x": [p[0] if isinstance(p, list) and len(p) == 2 else None for p in pos],
-        "y": [p[1] if isinstance(p, list) and len(p) == 2 else None for p in pos],
+        "speed": [m.get("speed") for m in parsed],
+        "target_speed": [m.get("target_speed") for m in parsed],
+        "brake": [m.get("brake") for m in parsed],
+        "x": [p[0] for p in positions],
+        "y": [p[1] for p in positions],
     }
     for key, name, _ in MEASUREMENT_COLUMNS:
-        columns[name] = column(key)
+        columns[name] = [m.get(key) for m in parsed]
     return columns
 
 
