@@ -228,14 +228,14 @@ def needed_columns(analyzers: Sequence[str] = DEFAULT_ANALYZERS) -> list[str]:
     return columns
 
 
-def _json_ready(value: Any) -> Any:
+def json_ready(value: Any) -> Any:
     """numpy scalars and arrays as plain Python, for JSON."""
     if isinstance(value, dict):
-        return {str(key): _json_ready(item) for key, item in value.items()}
+        return {str(key): json_ready(item) for key, item in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_ready(item) for item in value]
+        return [json_ready(item) for item in value]
     if isinstance(value, np.ndarray):
-        return _json_ready(value.tolist())
+        return json_ready(value.tolist())
     if isinstance(value, np.generic):
         return value.item()
     return value
@@ -273,7 +273,7 @@ def compute_weights(
         },
         "note": NOTE,
     }
-    return _json_ready(document)
+    return json_ready(document)
 
 
 def makes_columns(analyzers: Sequence[str]) -> bool:
@@ -317,7 +317,7 @@ def with_weight_columns(
 def write_weights_json(document: Mapping[str, Any], path: str | os.PathLike) -> Path:
     """Write the weights document as JSON atomically (a temp file beside `path`, then os.replace)."""
     path = Path(path)
-    text = json.dumps(_json_ready(dict(document)), indent=2, allow_nan=False) + "\n"
+    text = json.dumps(json_ready(dict(document)), indent=2, allow_nan=False) + "\n"
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

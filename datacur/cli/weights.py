@@ -148,13 +148,16 @@ def weights_command(
         frame = lazy.select([c for c in needed_columns(specs) if c in present]).collect()
     document = {"manifest": str(manifest), **compute_weights(frame, specs, classes)}
     output = output or default_output(manifest)
-    write_weights_json(document, output)
-    click.echo(render(document))
-    click.echo(f"wrote {output}")
+    written = []
     if column_output is not None:
         columns = weight_columns(frame, specs, classes)
         weighted = frame.with_columns(pl.Series(name, values) for name, values in columns.items())
         parameters = {"analyzers": list(specs), "classes": list(classes)}
         step = lineage_step("weights", parameters, frame.height, weighted.height, columns=list(columns))
         write_manifest(weighted, column_output, with_lineage(metadata, step))
-        click.echo(f"wrote {column_output} ({weighted.height:,} rows with {', '.join(columns)})")
+        written.append(f"wrote {column_output} ({weighted.height:,} rows with {', '.join(columns)})")
+    write_weights_json(document, output)
+    click.echo(render(document))
+    click.echo(f"wrote {output}")
+    for line in written:
+        click.echo(line)
