@@ -23,10 +23,9 @@ from datacur.scanners.pdm_lite_schema import (
     pdm_lite_schema,
 )
 from datacur.scanners.reading import FrameFileError, read_gzip_json
-from datacur.scanners.walk import find_folders
+from datacur.scanners.walk import DETECT_DEPTH, find_folders, list_frames
 
 ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
-FRAME_NAME = re.compile(r"^(\d+)\.")
 LABEL_KEYS = ("speed", "target_speed", "brake", "route")
 SENSOR_NAMES = {folder for folder, _, _ in SENSOR_FOLDERS}
 RESULTS = "results.json.gz"
@@ -34,21 +33,6 @@ RESULTS = "results.json.gz"
 
 def _is_route_folder(path: str, names: set[str]) -> bool:
     return "measurements" in names or RESULTS in names or bool(ROUTE_NAME.match(os.path.basename(path)))
-
-
-def list_frames(folder: str, suffix: str) -> dict[int, str]:
-    """Frame index -> file name for the files of `folder` ending in `suffix` (empty if no folder)."""
-    try:
-        entries = os.listdir(folder)
-    except (FileNotFoundError, NotADirectoryError):
-        return {}
-    frames = {}
-    for name in entries:
-        if name.endswith(suffix):
-            match = FRAME_NAME.match(name)
-            if match and name[: match.end() - 1].isdigit():
-                frames[int(match.group(1))] = name
-    return frames
 
 
 def read_results(path: str) -> tuple[dict, str | None]:
@@ -132,7 +116,7 @@ class PdmLiteScanner:
         return pdm_lite_schema()
 
     def detect(self, root: Path) -> bool:
-        return bool(find_folders(root, _is_route_folder, limit=1))
+        return bool(find_folders(root, _is_route_folder, limit=1, max_depth=DETECT_DEPTH))
 
     def find_routes(self, root: Path) -> list[Path]:
         return [Path(path) for path in find_folders(root, _is_route_folder)]

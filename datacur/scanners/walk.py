@@ -3,21 +3,30 @@
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 
+#: How deep detection looks for a route folder (<root>/<set>/<scenario>/<route> is depth 3).
+DETECT_DEPTH = 4
+FRAME_NAME = re.compile(r"^(\d+)\.")
+
 
 def find_folders(
-    root: str | os.PathLike, is_match: Callable[[str, set[str]], bool], limit: int | None = None
+    root: str | os.PathLike,
+    is_match: Callable[[str, set[str]], bool],
+    limit: int | None = None,
+    max_depth: int | None = None,
 ) -> list[str]:
     """Sorted paths of folders below `root` for which `is_match(path, child_names)` holds.
 
     Matching folders are not descended into. Hidden folders (`.git`, `.Trash`) and files are skipped.
+    `limit` stops after that many matches and `max_depth` bounds the depth (both for cheap detection).
     """
     found: list[str] = []
-    pending = [os.fspath(root)]
+    pending = [(os.fspath(root), 1)]
     while pending:
-        folder = pending.pop()
+        folder, depth = pending.pop()
         try:
             with os.scandir(folder) as entries:
                 subfolders = [
@@ -34,6 +43,21 @@ def find_folders(
                 found.append(path)
                 if limit is not None and len(found) >= limit:
                     return sorted(found)
-            else:
-                pending.append(path)
+            elif max_depth is None or depth < max_depth:
+                pending.append((path, depth + 1))
     return sorted(found, key=lambda p: Path(p).parts)
+
+
+def list_frames(folder: str, suffix: str) -> dict[int, str]:
+    """Frame index -> file name for the files of `folder` ending in `suffix` (empty if no folder)."""
+    try:
+        entries = os.listdir(folder)
+    except (FileNotFoundError, NotADirectoryError):
+        return {}
+    frames = {}
+    for name in entries:
+        if name.endswith(suffix):
+            match = FRAME_NAME.match(name)
+            if match and name[: match.end() - 1].isdigit():
+                frames[int(match.group(1))] = name
+    return frames

@@ -1,0 +1,250 @@
+"""The Bench2Drive scanner (docs/formats/bench2drive.md): clips of 10 Hz `anno/NNNNN.json.gz` frames.
+
+Bench2Drive has no expert target speed and no route checkpoints, so the scanner derives them from
+the clip's own future ego poses (vectorised over the clip, docs/bench2drive.md):
+- checkpoints: points on the future driven path at arc length 2.5, 3.5, ... m ahead (20 points),
+  in the ego frame of the frame (x forward, y right); past the end of the clip the last point repeats;
+- target speed: the ego speed 1 s later (10 frames; the last valid frame's speed near the end of a
+  clip), 0 when `should_brake`; `brake` is `should_brake`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from datacur.manifest import POINTS, base_fields
+from datacur.scanners import RouteScan
+from datacur.scanners.columns import build_table
+from datacur.scanners.reading import FrameFileError, read_gzip_json
+from datacur.scanners.walk import DETECT_DEPTH, find_folders, list_frames
+
+CLIP_NAME = re.compile(
+    r"^(?P<scenario>.+)_(?P<town>Town\d+(?:HD)?)_Route(?P<route_id>\d+)_Weather(?P<weather>\d+)$"
+)
+CHECKPOINTS = 20
+FIRST_CHECKPOINT = 2.5  # metres ahead along the path, as in PDM-Lite
+SPACING = 1.0
+HORIZON_SECONDS = 1.0
+CAMERAS = ("rgb_front", "rgb_front_left", "rgb_front_right", "rgb_back", "rgb_back_left", "rgb_back_right")
+#: (folder relative to the clip, file suffix, path column or None when only used to find frames).
+SENSOR_FOLDERS = (
+    ("anno", ".json.gz", "anno_path"),
+    *[(f"camera/{camera}", ".jpg", f"{camera}_path") for camera in CAMERAS],
+    ("camera/rgb_top_down", ".jpg", "rgb_top_down_path"),
+    *[
+        (f"camera/{kind}_{view}", ".png", None)
+        for kind in ("depth", "semantic", "instance")
+        for view in [c.removeprefix("rgb_") for c in CAMERAS]
+    ],
+    ("lidar", ".laz", "lidar_path"),
+    ("radar", ".h5", "radar_path"),
+    ("expert_assessment", ".npz", "expert_assessment_path"),
+)
+#: anno keys copied as they are: (key, column, type).
+ANNO_COLUMNS = (
+    ("x", "x", pa.float64()),
+    ("y", "y", pa.float64()),
+    ("theta", "theta", pa.float64()),
+    ("throttle", "throttle", pa.float64()),
+    ("steer", "steer", pa.float64()),
+    ("brake", "control_brake_value", pa.float64()),
+    ("should_brake", "should_brake", pa.bool_()),
+    ("only_ap_brake", "only_ap_brake", pa.bool_()),
+    ("reverse", "reverse", pa.bool_()),
+    ("command_near", "command", pa.int32()),
+    ("command_far", "command_far", pa.int32()),
+    ("next_command", "next_command", pa.int32()),
+)
+LABEL_KEYS = ("x", "y", "theta", "speed")
+
+
+def bench2drive_schema() -> pa.Schema:
+    fields = base_fields()
+    fields += [pa.field("route_id", pa.int32()), pa.field("weather_id", pa.int32())]
+    fields += [pa.field(column, arrow_type) for _, column, arrow_type in ANNO_COLUMNS]
+    fields += [pa.field(column, pa.string()) for _, _, column in SENSOR_FOLDERS if column]
+    return pa.schema(fields)
+
+
+def _is_clip(path: str, names: set[str]) -> bool:
+    return "anno" in names or bool(CLIP_NAME.match(os.path.basename(path)))
+
+
+def _finite(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def derive_labels(
+    frames: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    speed: np.ndarray,
+    should_brake: np.ndarray,
+    fps: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Checkpoints (n, 20, 2) in each frame's ego frame and target speeds (n,), from the clip's poses.
+
+    Inputs are the valid frames of one clip in frame order; world frame is CARLA's (yaw = theta - pi/2).
+    """
+    count = len(frames)
+    if count == 0:
+        return np.zeros((0, CHECKPOINTS, 2)), np.zeros(0)
+    step = np.hypot(np.diff(x), np.diff(y))
+    arc = np.concatenate([[0.0], np.cumsum(step)])
+    wanted = arc[:, None] + FIRST_CHECKPOINT + SPACING * np.arange(CHECKPOINTS)[None, :]
+    wanted = np.minimum(wanted, arc[-1])  # past the end of the clip: the last point repeats
+    upper = np.clip(np.searchsorted(arc, wanted, side="left"), 1, max(count - 1, 1))
+    lower = upper - 1
+    if count == 1:
+        world_x, world_y = np.full_like(wanted, x[0]), np.full_like(wanted, y[0])
+    else:
+        span = arc[upper] - arc[lower]
+        fraction = np.divide(wanted - arc[lower], span, out=np.ones_like(wanted), where=span > 0)
+        world_x = x[lower] + fraction * (x[upper] - x[lower])
+        world_y = y[lower] + fraction * (y[upper] - y[lower])
+    yaw = (theta - np.pi / 2)[:, None]
+    dx, dy = world_x - x[:, None], world_y - y[:, None]
+    forward = np.cos(yaw) * dx + np.sin(yaw) * dy
+    right = -np.sin(yaw) * dx + np.cos(yaw) * dy
+    checkpoints = np.stack([forward, right], axis=-1)
+
+    later = np.searchsorted(frames, frames + round(HORIZON_SECONDS * fps), side="right") - 1
+    target_speed = np.where(should_brake, 0.0, speed[np.clip(later, 0, count - 1)])
+    return checkpoints, target_speed
+
+
+class Bench2DriveScanner:
+    """Scanner for Bench2Drive clips (Think2Drive expert, 10 Hz)."""
+
+    name = "bench2drive"
+    fps = 10.0
+
+    def schema(self) -> pa.Schema:
+        return bench2drive_schema()
+
+    def detect(self, root: Path) -> bool:
+        return bool(find_folders(root, lambda path, names: "anno" in names, limit=1, max_depth=DETECT_DEPTH))
+
+    def find_routes(self, root: Path) -> list[Path]:
+        return [Path(path) for path in find_folders(root, _is_clip)]
+
+    def fingerprint(self, route_dir: Path) -> str:
+        digest = hashlib.blake2b(digest_size=16)
+        for folder, suffix, _ in SENSOR_FOLDERS:
+            names = sorted(list_frames(os.path.join(route_dir, folder), suffix).values())
+            digest.update(f"{folder}:{','.join(names)}\n".encode())
+            if folder == "anno":
+                for name in names:
+                    stat = os.stat(os.path.join(route_dir, folder, name))
+                    digest.update(f"{name}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
+        return digest.hexdigest()
+
+    def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
+        route = Path(route_dir).relative_to(root).as_posix()
+        match = CLIP_NAME.match(Path(route_dir).name)
+        sensors = {
+            folder: list_frames(os.path.join(route_dir, folder), suffix)
+            for folder, suffix, _ in SENSOR_FOLDERS
+        }
+        frames = sorted(set().union(*sensors.values()))
+        parsed, errors = [], []
+        for frame in frames:
+            name = sensors["anno"].get(frame)
+            if name is None:
+                seen = [folder for folder, found in sensors.items() if frame in found]
+                parsed.append({})
+                errors.append(("missing_file", f"no anno file (frame seen in {', '.join(seen)})"))
+                continue
+            try:
+                anno = read_gzip_json(os.path.join(route_dir, "anno", name))
+            except FrameFileError as error:
+                parsed.append({})
+                errors.append((error.kind, f"anno/{name}: {error}"))
+                continue
+            bad = not isinstance(anno, dict) or [key for key in LABEL_KEYS if not _finite(anno.get(key))]
+            if bad:
+                what = (
+                    "not a JSON object"
+                    if not isinstance(anno, dict)
+                    else f"missing or non-numeric {', '.join(bad)}"
+                )
+                parsed.append({})
+                errors.append(("bad_fields", f"anno/{name}: {what}"))
+            else:
+                parsed.append(anno)
+                errors.append(None)
+
+        columns = self._label_columns(frames, parsed, errors)
+        for key, column, _ in ANNO_COLUMNS:
+            columns[column] = [m.get(key) for m in parsed]
+        paths = {
+            column: [
+                f"{route}/{folder}/{sensors[folder][f]}" if f in sensors[folder] else None for f in frames
+            ]
+            for folder, _, column in SENSOR_FOLDERS
+            if column
+        }
+        route_values = {
+            "root": str(root),
+            "route": route,
+            "scenario": match.group("scenario") if match else Path(route).parent.name or None,
+            "town": match.group("town") if match else None,
+            "route_id": int(match.group("route_id")) if match else None,
+            "weather_id": int(match.group("weather")) if match else None,
+        }
+        table = build_table(self.schema(), frames, errors, route_values, paths, columns)
+        kinds: dict[str, int] = {}
+        for error in errors:
+            if error:
+                kinds[error[0]] = kinds.get(error[0], 0) + 1
+        info = {
+            **{k: route_values[k] for k in ("route", "root", "scenario", "town", "route_id", "weather_id")},
+            "status": None,
+            "frames": len(frames),
+            "valid_frames": len(frames) - sum(kinds.values()),
+            "invalid_frames": sum(kinds.values()),
+            "error_kinds": kinds,
+            "error": None if frames else "no frames found",
+        }
+        return RouteScan(table, info)
+
+    def _label_columns(
+        self, frames: list[int], parsed: list[dict], errors: list
+    ) -> dict[str, list | pa.Array]:
+        valid = [i for i, error in enumerate(errors) if error is None]
+        values = {key: np.array([parsed[i][key] for i in valid], dtype=np.float64) for key in LABEL_KEYS}
+        should_brake = np.array([bool(parsed[i].get("should_brake")) for i in valid], dtype=bool)
+        checkpoints, target_speed = derive_labels(
+            np.array([frames[i] for i in valid], dtype=np.int64),
+            values["x"],
+            values["y"],
+            values["theta"],
+            values["speed"],
+            should_brake,
+            self.fps,
+        )
+        count = len(frames)
+        speed, target, brake = [None] * count, [None] * count, [None] * count
+        points: list = [None] * count
+        for position, i in enumerate(valid):
+            speed[i] = float(values["speed"][position])
+            target[i] = float(target_speed[position])
+            brake[i] = bool(should_brake[position])
+            points[i] = checkpoints[position].tolist()
+        return {
+            "speed": speed,
+            "target_speed": target,
+            "brake": brake,
+            "checkpoints": pa.array(points, type=POINTS),
+        }
+
+
+SCANNER = Bench2DriveScanner()
