@@ -289,3 +289,58 @@ def test_indexed_synthetic_dataset(make_dataset, tmp_path):
     assert document["class_zero"]["hazard_columns"]  # PDM-Lite has the hazard flags
     check_manifest(out)
     assert read_manifest(out).get_column("sample_weight").sum() == pytest.approx(document["frames"])
+
+
+def test_indexed_pdm_lite_routes(tmp_path):
+    """End to end through the real scanner: hand-built route folders with known labels."""
+    from pdm_routes import results, write_route
+
+    from datacur.indexing import index_dataset
+
+    root = tmp_path / "data"
+    # speed = frame index, so frame 0 of each route is standing and the others are moving
+    write_route(
+        root,
+        "RedLight/Town12_Rep0_r0",
+        frames=4,
+        results=results(),
+        target_speed=0.0,
+        brake=True,
+        light_hazard=True,
+    )
+    write_route(root, "Cruise/Town12_Rep0_r1", frames=6, results=results(), target_speed=3.0, brake=False)
+    write_route(root, "Cruise/Town12_Rep0_r2", frames=2, results=results(), target_speed=12.0, brake=False)
+    (root / "Cruise/Town12_Rep0_r2/measurements/0002.json.gz").write_bytes(b"not gzip")
+    manifest = tmp_path / "data.parquet"
+    index_dataset([root], manifest, workers=1)
+    out = tmp_path / "weighted.parquet"
+    result = invoke(manifest, "--write-column", out, "--analyzer", "sample-weights:scenarios=true")
+    assert result.exit_code == 0, result.output
+    document = json.loads((tmp_path / "data.weights.json").read_text())
+    assert document["frames"] == 12 and document["excluded"]["invalid_frames"] == 1
+    assert document["frames_per_class"] == [4, 6, 0, 0, 2, 0, 0, 0]
+    assert document["counts"] == [5, 7, 1, 1, 3, 1, 1, 1]
+    np.testing.assert_allclose(document["weights"], [20 / (8 * n) for n in [5, 7, 1, 1, 3, 1, 1, 1]])
+    w = (13.88888888 - 12) / 3.88888888
+    np.testing.assert_allclose(
+        document["two_hot_histogram"], [4 + 0.25 * 6, 0.75 * 6, 0, 2 * w, 2 * (1 - w), 0, 0, 0]
+    )
+    zero = document["class_zero"]
+    assert (zero["braking_for_hazard"], zero["waiting_for_hazard"], zero["braking_without_hazard"]) == (
+        3,
+        1,
+        0,
+    )
+    check_manifest(out)
+    weighted = read_manifest(out)
+    assert weighted.filter(~pl.col("valid")).get_column("sample_weight").to_list() == [0.0]
+    counted = weighted.filter(pl.col("valid")).sort("route", "frame")
+    class_weight = {0.0: 20 / 40, 3.0: 20 / 56, 12.0: 20 / 24}
+    scenario_factor = {"RedLight": 12 / (2 * 4), "Cruise": 12 / (2 * 8)}
+    raw = np.array(
+        [
+            class_weight[t] * scenario_factor[s]
+            for t, s in counted.select("target_speed", "scenario").iter_rows()
+        ]
+    )
+    np.testing.assert_allclose(counted.get_column("sample_weight").to_numpy(), raw * 12 / raw.sum())
