@@ -1,0 +1,159 @@
+"""Realistic synthetic PDM-Lite datasets: `synthesize` writes route folders like the real expert does.
+
+Each route is a simulated drive (datacur.synth.motion) on a random road (datacur.synth.road), saved
+at 4 Hz with every measurements key of the real data, boxes, sensor placeholders and a leaderboard
+record. The same seed gives the same bytes. See docs/synthetic-data.md.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from datacur.errors import DatacurError, OutputError
+from datacur.synth.faults import FAULT_KINDS, Fault, plan_faults
+from datacur.synth.records import frame_records
+from datacur.synth.results import results_record
+from datacur.synth.routes import RouteSpec, plan_routes, simulate
+from datacur.synth.writing import ALL_FOLDERS, write_empty_route, write_results, write_route, write_strays
+
+__all__ = [
+    "ALL_FOLDERS",
+    "DEFAULT_FRAMES",
+    "FAULT_KINDS",
+    "Fault",
+    "SynthRoute",
+    "SynthSummary",
+    "synthesize",
+]
+
+DEFAULT_FRAMES = (100, 400)
+
+
+@dataclass(frozen=True)
+class SynthRoute:
+    """One written route folder: where it is, what it is, and the frame indices on disk per folder."""
+
+    route: str  # path relative to the root, "/"-separated
+    scenario: str
+    town: str
+    repetition: int
+    status: str | None  # results.json.gz status; None when the route has no results file
+    failed_folder: bool  # the folder name starts with FAILED_
+    frames: dict[str, list[int]]  # sensor folder -> frame indices written there
+
+    @property
+    def frame_indices(self) -> list[int]:
+        """Every frame index present in any folder of the route."""
+        return sorted(set().union(*self.frames.values())) if self.frames else []
+
+
+@dataclass(frozen=True)
+class SynthSummary:
+    """What `synthesize` wrote: routes, injected faults, stray files, totals and the time it took."""
+
+    root: Path
+    seed: int
+    routes: list[SynthRoute]
+    faults: list[Fault]
+    strays: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def frames(self) -> int:
+        """Total frame indices on disk, over all routes."""
+        return sum(len(route.frame_indices) for route in self.routes)
+
+    @property
+    def fault_kinds(self) -> set[str]:
+        return {fault.kind for fault in self.faults}
+
+    def line(self) -> str:
+        """A one-line account, as `datacur synth` prints it."""
+        return (
+            f"wrote {len(self.routes)} routes, {self.frames} frames, {len(self.faults)} faults "
+            f"to {self.root} in {self.seconds:.1f}s"
+        )
+
+
+def _check(routes: int, seed: int, frames: tuple[int, int], nested: float, folders: Sequence[str]) -> None:
+    if routes < 1:
+        raise DatacurError(f"routes must be at least 1, got {routes}")
+    if seed < 0:
+        raise DatacurError(f"seed must be a non-negative integer, got {seed}")
+    low, high = frames
+    if low < 1 or high < low:
+        raise DatacurError(f"frames must be a range (min, max) with 1 <= min <= max, got {frames}")
+    if not 0.0 <= nested <= 1.0:
+        raise DatacurError(f"nested must be a fraction in [0, 1], got {nested}")
+    unknown = sorted(set(folders) - set(ALL_FOLDERS))
+    if unknown:
+        raise DatacurError(f"unknown sensor folder(s) {unknown}; choose from {list(ALL_FOLDERS)}")
+
+
+def synthesize(
+    out_dir: str | Path,
+    routes: int = 20,
+    seed: int = 0,
+    faults: bool = True,
+    *,
+    frames: tuple[int, int] = DEFAULT_FRAMES,
+    sensors: Sequence[str] | None = None,
+    nested: float = 0.0,
+) -> SynthSummary:
+    """Write a synthetic PDM-Lite dataset of `routes` route folders under `out_dir`.
+
+    frames: (min, max) frames per route, drawn uniformly. sensors: folders to write besides
+    measurements/ (default: all of ALL_FOLDERS). nested: fraction of routes placed one level deeper
+    (`<root>/<set>/<Scenario>/<route>`). faults: inject the damage real collections have (see
+    datacur.synth.faults). `out_dir` must not exist or be empty, so datasets never mix.
+    """
+    started = time.perf_counter()
+    folders = (
+        "measurements",
+        *[f for f in ALL_FOLDERS if f != "measurements" and (sensors is None or f in sensors)],
+    )
+    _check(routes, seed, tuple(frames), nested, list(sensors or []))
+    root = Path(out_dir)
+    if root.exists() and (not root.is_dir() or any(root.iterdir())):
+        raise OutputError(
+            f"{root} is not an empty directory; choose a new output directory or empty it first"
+        )
+    root.mkdir(parents=True, exist_ok=True)
+
+    specs = plan_routes(np.random.default_rng(seed), routes, tuple(frames), nested)
+    plan = plan_faults(np.random.default_rng([seed, 7]), [spec.frames for spec in specs], faults)
+    written, injected = [], []
+    for spec in specs:
+        route_dir = root / spec.relative
+        if plan.has(spec.number, "empty_route"):
+            on_disk = write_empty_route(route_dir, folders)
+            written.append(_route(spec, None, on_disk))
+            injected.append(Fault(spec.relative, None, "empty_route"))
+            continue
+        road_rng = np.random.default_rng([seed, 1, int(spec.xml_stem.split("_")[0])])
+        sim = simulate(spec, road_rng, np.random.default_rng([seed, 2, spec.number]))
+        measurements, boxes = frame_records(sim, np.random.default_rng([seed, 3, spec.number]))
+        frame_faults = plan.frame_faults(spec.number)
+        on_disk = write_route(route_dir, measurements, boxes, folders, frame_faults)
+        injected += [Fault(spec.relative, frame, kind) for frame, kind in sorted(frame_faults.items())]
+        if plan.has(spec.number, "missing_results"):
+            injected.append(Fault(spec.relative, None, "missing_results"))
+            status = None
+        else:
+            write_results(route_dir, results_record(spec, sim, np.random.default_rng([seed, 4, spec.number])))
+            status = spec.status
+        written.append(_route(spec, status, on_disk))
+    scenario_dirs = {(root / spec.relative).parent for spec in specs}
+    strays = write_strays(root, list(scenario_dirs))
+    return SynthSummary(root, seed, written, injected, strays, time.perf_counter() - started)
+
+
+def _route(spec: RouteSpec, status: str | None, on_disk: dict[str, list[int]]) -> SynthRoute:
+    return SynthRoute(
+        spec.relative, spec.scenario, spec.town, spec.repetition, status, spec.failed_folder, on_disk
+    )
