@@ -67,14 +67,14 @@ def _as_brake(values: Any) -> tuple[np.ndarray, np.ndarray]:
     if array.dtype == bool:
         return array, np.zeros(array.shape, dtype=bool)
     if array.dtype == object:
-        missing = np.array([value is None for value in array], dtype=bool)
-        return np.array([bool(value) and value is not None for value in array], dtype=bool), missing
+        missing = np.array([value is None or value != value for value in array], dtype=bool)  # None or NaN
+        return np.array([bool(value) for value in array], dtype=bool) & ~missing, missing
     array = array.astype(np.float64)
     missing = np.isnan(array)
     return (array != 0) & ~missing, missing
 
 
-def _inputs(target_speed: Any, brake: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _inputs(target_speed: Any, brake: Any) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """(target speed, brake, problems) with the problems as in `label_problems`."""
     speed = _as_speed(target_speed)
     braking, brake_missing = _as_brake(brake)

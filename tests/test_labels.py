@@ -68,6 +68,13 @@ def test_invalid_labels_are_nan_rows_and_class_minus_one():
     assert np.isnan(two_hot_decode(labels[:1]))[0]
 
 
+def test_missing_brake_in_numpy_input():
+    brakes = np.array([None, float("nan"), True, 0], dtype=object)
+    assert invalid_label_mask([1.0] * 4, brakes).tolist() == [True, True, False, False]
+    assert invalid_label_mask([1.0, 1.0], np.array([np.nan, 1.0])).tolist() == [True, False]
+    assert speed_class_index([1.0, 1.0], np.array([0.0, 1.0])).tolist() == [1, 0]
+
+
 def test_label_problems_name_each_reason_once():
     problems = label_problems(
         pl.Series([1.0, None, -2.0, 3.0, None]), pl.Series([False, False, False, None, True])
