@@ -1,0 +1,321 @@
+"""Filter a manifest with a chain of filter plugins; the default chain is the paper's recipe.
+
+Every filter sees the full input manifest (so label-change always compares a frame with saved frame
+t-1, whether or not another filter drops t-1). A row is kept when every filter keeps it; a dropped
+row's `drop_reason` is the first filter in chain order that drops it, and `drop_rule` that filter's
+word for why. Kept rows get `keep_reason`: the word of the last filter that gives one
+(`label_change` / `random`), else `passed`. See docs/filters.md.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+
+from datacur.errors import PluginError
+from datacur.filters.base import Filter, FilterResult, parse_filter_spec
+from datacur.manifest import (
+    lineage_step,
+    read_manifest,
+    read_metadata,
+    require_columns,
+    with_lineage,
+    write_manifest,
+)
+from datacur.plugins import FILTERS, load_plugin
+
+#: keep_reason of a kept row when no filter in the chain gives one.
+PASSED = "passed"
+#: Columns the chain writes; existing ones in the input are replaced.
+OUTPUT_COLUMNS = ("kept", "keep_reason", "drop_reason", "drop_rule")
+
+
+def default_filters(
+    keep_random: float = 0.14,
+    speed_threshold: float = 0.1,
+    angle_threshold: float = 0.5,
+    skip_first: int = 10,
+    route_policy: str = "tfpp",
+) -> list[tuple[str, dict[str, Any]]]:
+    """The paper's recipe as (name, params) pairs: valid, route-policy, skip-first, label-change."""
+    return [
+        ("valid", {}),
+        ("route-policy", {"policy": route_policy}),
+        ("skip-first", {"frames": skip_first}),
+        (
+            "label-change",
+            {
+                "speed_threshold": speed_threshold,
+                "angle_threshold": angle_threshold,
+                "keep_random": keep_random,
+            },
+        ),
+    ]
+
+
+@dataclass(frozen=True)
+class Step:
+    """One resolved chain entry: the registered name, the plugin and its typed parameters."""
+
+    name: str
+    filter: Filter
+    params: dict[str, Any]
+
+
+def build_chain(filters: Sequence[str | tuple[str, Mapping[str, Any]] | Step] | None = None) -> list[Step]:
+    """Resolve specs (`"label-change:keep_random=0.2"`), (name, params) pairs or Steps into Steps.
+
+    None means the paper's recipe. PluginError for unknown names (with a did-you-mean) and bad parameters.
+    """
+    steps = []
+    for entry in default_filters() if filters is None else filters:
+        if isinstance(entry, Step):
+            steps.append(entry)
+            continue
+        if isinstance(entry, str):
+            name, raw = parse_filter_spec(entry)
+        elif isinstance(entry, tuple | list) and len(entry) == 2 and isinstance(entry[0], str):
+            name, raw = entry[0], dict(entry[1] or {})
+        else:
+            raise PluginError(f"bad filter {entry!r}: give 'NAME[:key=value,...]' or a (name, params) pair")
+        plugin = load_plugin(FILTERS, name)
+        steps.append(Step(name, plugin, plugin.parse_params(raw, name)))
+    return steps
+
+
+@dataclass
+class StepReport:
+    """Waterfall line of one filter: rows reaching it, rows it dropped first, and why."""
+
+    name: str
+    params: dict[str, Any]
+    rows_in: int
+    dropped: int
+    reasons: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def rows_out(self) -> int:
+        return self.rows_in - self.dropped
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "params": self.params,
+            "rows_in": self.rows_in,
+            "dropped": self.dropped,
+            "rows_out": self.rows_out,
+            "reasons": self.reasons,
+        }
+
+
+@dataclass
+class FilterReport:
+    """What a chain did. `baseline_rows`: rows every non-subsampling filter keeps (the frames a
+    trainer would use without label-change / stride); `epoch_factor = baseline_rows / rows_out`."""
+
+    steps: list[StepReport]
+    rows_in: int
+    rows_out: int
+    baseline_rows: int
+    keep_reasons: dict[str, int]
+    seed: int
+
+    @property
+    def kept_label_change(self) -> int:
+        return self.keep_reasons.get("label_change", 0)
+
+    @property
+    def kept_random(self) -> int:
+        return self.keep_reasons.get("random", 0)
+
+    @property
+    def fraction(self) -> float | None:
+        """rows_out / rows_in (None for an empty input)."""
+        return self.rows_out / self.rows_in if self.rows_in else None
+
+    @property
+    def baseline_fraction(self) -> float | None:
+        return self.rows_out / self.baseline_rows if self.baseline_rows else None
+
+    @property
+    def epoch_factor(self) -> float | None:
+        """Train this many times the epochs to keep the gradient updates of the unsubsampled set."""
+        return self.baseline_rows / self.rows_out if self.rows_out else None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "steps": [step.to_dict() for step in self.steps],
+            "rows_in": self.rows_in,
+            "rows_out": self.rows_out,
+            "kept_label_change": self.kept_label_change,
+            "kept_random": self.kept_random,
+            "keep_reasons": self.keep_reasons,
+            "fraction": self.fraction,
+            "baseline_rows": self.baseline_rows,
+            "baseline_fraction": self.baseline_fraction,
+            "epoch_factor": self.epoch_factor,
+            "seed": self.seed,
+        }
+
+
+def filter_manifest(
+    frame: pl.DataFrame,
+    filters: Sequence[str | tuple[str, Mapping[str, Any]] | Step] | None = None,
+    seed: int = 0,
+    keep_all: bool = False,
+) -> tuple[pl.DataFrame, FilterReport]:
+    """Run the chain (None = the paper's recipe) on `frame`; returns (manifest, report).
+
+    The result has the input columns plus `keep_reason`; with `keep_all`, every input row plus
+    `kept`, `drop_reason` and `drop_rule`. ManifestError if a filter lacks columns (checked first).
+    """
+    if isinstance(frame, pl.LazyFrame):
+        frame = frame.collect()
+    steps = build_chain(filters)
+    for step in steps:
+        require_columns(frame.columns, step.filter.required_columns(step.params), f"filter {step.name!r}")
+    frame = frame.drop([c for c in OUTPUT_COLUMNS if c in frame.columns])
+    results = [step.filter.apply(frame, step.params, seed) for step in steps]
+    decisions = _evaluate(frame, results, steps)
+    report = _report(decisions, steps, seed)
+    columns = decisions.select("kept", "keep_reason", "drop_reason", "drop_rule")
+    result = pl.concat([frame, columns], how="horizontal")
+    if not keep_all:
+        result = result.filter(pl.col("kept")).drop("kept", "drop_reason", "drop_rule")
+    return result, report
+
+
+def _evaluate(frame: pl.DataFrame, results: list[FilterResult], steps: list[Step]) -> pl.DataFrame:
+    """One row per input row: each filter's keep / reason / keep_reason (k_i, r_i, w_i), and the
+    combined kept, keep_reason, drop_reason, drop_rule and `_step` (index of the first dropping filter)."""
+    parts = []
+    for i, (result, step) in enumerate(zip(results, steps, strict=True)):
+        exprs = [
+            _column(result.keep, frame.height).cast(pl.Boolean).fill_null(False).alias(f"k{i}"),
+            _column(result.reason, frame.height).cast(pl.String).alias(f"r{i}"),
+        ]
+        if result.keep_reason is not None:
+            exprs.append(_column(result.keep_reason, frame.height).cast(pl.String).alias(f"w{i}"))
+        try:
+            parts.append(frame.select(exprs))
+        except pl.exceptions.PolarsError as error:
+            raise PluginError(f"filter {step.name!r} failed: {error}") from error
+    evaluated = pl.concat(parts, how="horizontal") if parts else pl.DataFrame({"_rows": range(frame.height)})
+    n = len(results)
+    kept = pl.all_horizontal([pl.col(f"k{i}") for i in range(n)]) if n else pl.lit(True)
+    first_drop = pl.lit(None, dtype=pl.Int32)
+    reason = pl.lit(None, dtype=pl.String)
+    rule = pl.lit(None, dtype=pl.String)
+    for i in reversed(range(n)):
+        dropped = ~pl.col(f"k{i}")
+        first_drop = pl.when(dropped).then(pl.lit(i, dtype=pl.Int32)).otherwise(first_drop)
+        reason = pl.when(dropped).then(pl.lit(steps[i].name)).otherwise(reason)
+        rule = pl.when(dropped).then(pl.col(f"r{i}")).otherwise(rule)
+    words = [pl.col(f"w{i}") for i in reversed(range(n)) if f"w{i}" in evaluated.columns]
+    keep_reason = pl.when(kept).then(pl.coalesce([*words, pl.lit(PASSED)]))
+    return evaluated.with_columns(
+        kept.alias("kept"),
+        keep_reason.alias("keep_reason"),
+        reason.alias("drop_reason"),
+        rule.alias("drop_rule"),
+        first_drop.alias("_step"),
+    )
+
+
+def _column(value: Any, height: int) -> pl.Expr:
+    if isinstance(value, pl.Expr):
+        return value
+    if isinstance(value, str):
+        return pl.lit(value, dtype=pl.String)
+    series = value if isinstance(value, pl.Series) else pl.Series(np.asarray(value))
+    if len(series) != height:
+        raise PluginError(f"a filter returned {len(series)} values for {height} rows")
+    return pl.lit(series)
+
+
+def _report(decisions: pl.DataFrame, steps: list[Step], seed: int) -> FilterReport:
+    """Waterfall counts from the per-row decisions."""
+    counts = decisions.group_by("_step", "drop_rule").len().drop_nulls("_step").sort("len", descending=True)
+    rows_in = decisions.height
+    step_reports = []
+    for i, step in enumerate(steps):
+        reasons = {rule or "": count for _, rule, count in counts.filter(pl.col("_step") == i).rows()}
+        dropped = sum(reasons.values())
+        step_reports.append(StepReport(step.name, step.params, rows_in, dropped, reasons))
+        rows_in -= dropped
+    baseline = [
+        pl.col(f"k{i}") for i, step in enumerate(steps) if not getattr(step.filter, "subsampling", False)
+    ]
+    baseline_rows = decisions.select(pl.all_horizontal(baseline).sum() if baseline else pl.len()).item()
+    kept = decisions.filter(pl.col("kept"))
+    keep_reasons = dict(kept.group_by("keep_reason").len().sort("len", descending=True).rows())
+    return FilterReport(step_reports, decisions.height, kept.height, int(baseline_rows), keep_reasons, seed)
+
+
+# --- files ----------------------------------------------------------------------------------------
+
+
+def default_output(path: str | os.PathLike) -> Path:
+    """`<input stem>.filtered.parquet` beside the input."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.filtered.parquet")
+
+
+def filter_manifest_file(
+    path: str | os.PathLike,
+    output: str | os.PathLike | None = None,
+    filters: Sequence[str | tuple[str, Mapping[str, Any]] | Step] | None = None,
+    seed: int = 0,
+    keep_all: bool = False,
+) -> tuple[Path, FilterReport]:
+    """Filter the manifest at `path` into `output` (default: default_output(path)), atomically,
+    with a `filter` lineage step appended to the input's metadata. Nothing is written on error."""
+    steps = build_chain(filters)
+    metadata = read_metadata(path)
+    result, report = filter_manifest(read_manifest(path), steps, seed=seed, keep_all=keep_all)
+    parameters = {
+        "input": str(path),
+        "filters": [{"name": step.name, "params": step.params} for step in steps],
+        "seed": seed,
+        "keep_all": keep_all,
+    }
+    summary = {k: v for k, v in report.to_dict().items() if k not in ("rows_in", "rows_out")}
+    step = lineage_step("filter", parameters, report.rows_in, result.height, kept=report.rows_out, **summary)
+    target = Path(output) if output is not None else default_output(path)
+    write_manifest(result, target, with_lineage(metadata, step))
+    return target, report
+
+
+def format_waterfall(report: FilterReport) -> str:
+    """The waterfall as text: rows in, dropped by each filter (and why), kept by reason, the final
+    fraction and the epoch factor."""
+
+    def pct(part: int, whole: int) -> str:
+        return f"{100 * part / whole:5.1f}%" if whole else "     -"
+
+    names = {"label_change": "kept by label change", "random": "kept at random"}
+    kept = [(names.get(reason, f"kept: {reason}"), count) for reason, count in report.keep_reasons.items()]
+    width = max([len(f"  - {step.name}") for step in report.steps] + [len(f"  {k}") for k, _ in kept] + [12])
+    lines = [f"{'rows in':<{width}} {report.rows_in:>11,}"]
+    for step in report.steps:
+        why = ", ".join(f"{rule} {count:,}" for rule, count in step.reasons.items())
+        line = f"{'  - ' + step.name:<{width}} {step.dropped:>11,} {pct(step.dropped, report.rows_in)}"
+        lines.append(line + (f"  ({why})" if why else ""))
+    lines.append(
+        f"{'rows out':<{width}} {report.rows_out:>11,} {pct(report.rows_out, report.rows_in)} of rows in"
+    )
+    for label, count in kept:
+        lines.append(f"{'  ' + label:<{width}} {count:>11,} {pct(count, report.rows_out)} of rows out")
+    if report.epoch_factor is not None:
+        lines.append(
+            f"{'epoch factor':<{width}} {report.epoch_factor:>10.2f}x  ({report.rows_out:,} of the "
+            f"{report.baseline_rows:,} frames kept by the filters other than subsampling: train "
+            f"{report.epoch_factor:.2f}x the epochs for the same number of gradient updates)"
+        )
+    return "\n".join(lines)

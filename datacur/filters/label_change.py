@@ -1,0 +1,203 @@
+"""`label-change`: the paper's heuristic. Keep every frame whose labels differ from the previous
+frame's; keep the rest with probability `keep_random` (a hash of seed, route and frame).
+
+For frame t, the previous frame is the row with frame index t-1 of the same route (by index, not
+row position; it may have been dropped by another filter). Frame t is a label change when
+`|ts_t - ts_{t-1}| > speed_threshold` or `max_i |wrap180(angle_t[i] - angle_{t-1}[i])| > angle_threshold`,
+in float64, strictly greater, with ts = 0.0 if brake else target_speed (when `brake_as_zero`) and
+angle = degrees(atan2(y, x)) of the first `checkpoints` points of `checkpoints` (a shorter list is
+padded with its last point). A frame without a valid predecessor, or with an unknown label (null
+target speed or brake, no checkpoints) on either side, counts as a label change. Invalid frames are
+never label changes and never kept. See docs/filters.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pyarrow as pa
+
+from datacur.errors import ManifestError
+from datacur.filters.base import Filter, FilterResult, Param
+from datacur.filters.hashing import retention_mask
+from datacur.manifest import require_columns
+
+
+def label_columns(brake_as_zero: bool = True) -> list[str]:
+    """Columns the label-change test reads."""
+    return ["route", "frame", "valid", "target_speed", *(["brake"] if brake_as_zero else []), "checkpoints"]
+
+
+def predecessors(frame: pl.DataFrame) -> np.ndarray:
+    """Row position of frame t-1 of the same route for every row; -1 where there is none.
+
+    ManifestError on duplicate (route, frame) rows, for which "previous frame" is ambiguous.
+    """
+    order = frame.select(pl.arg_sort_by(["route", "frame"])).to_series().to_numpy().astype(np.int64)
+    steps = frame.select(
+        pl.col("route").gather(order).alias("route"),
+        pl.col("frame").cast(pl.Int64).gather(order).alias("frame"),
+    ).select(
+        same_route=(pl.col("route") == pl.col("route").shift(1)).fill_null(False),
+        step=(pl.col("frame") - pl.col("frame").shift(1)).fill_null(-1),
+    )
+    same_route = steps["same_route"].to_numpy()
+    step = steps["step"].to_numpy()
+    duplicates = same_route & (step == 0)
+    if duplicates.any():
+        raise ManifestError(
+            f"the manifest has {int(duplicates.sum())} duplicate (route, frame) rows; "
+            "the label-change filter needs one row per frame (re-index the dataset)"
+        )
+    previous_row = np.concatenate([[-1], order[:-1]])
+    result = np.empty(len(order), dtype=np.int64)
+    result[order] = np.where(same_route & (step == 1), previous_row, -1)
+    return result
+
+
+def effective_speed(frame: pl.DataFrame, brake_as_zero: bool = True) -> np.ndarray:
+    """The speed label as float64: 0.0 when braking (if `brake_as_zero`), else target_speed; NaN if unknown."""
+    speed = pl.col("target_speed").cast(pl.Float64)
+    if brake_as_zero:
+        brake = pl.col("brake")
+        speed = pl.when(brake.is_null()).then(None).when(brake).then(pl.lit(0.0)).otherwise(speed)
+    return frame.select(speed.alias("speed")).to_series().to_numpy().astype(np.float64)
+
+
+def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = 10) -> np.ndarray:
+    """(rows, checkpoints) float64 degrees(atan2(y, x)) of the first points, padded with the last
+    point; NaN for a row without points (or for a null point or coordinate)."""
+    x, y = checkpoint_xy(frame["checkpoints"], checkpoints)
+    return np.degrees(np.arctan2(y, x))
+
+
+def checkpoint_xy(column: pl.Series, checkpoints: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, checkpoints) x and y of the first points of each list, padded with its last point.
+
+    Works on the Arrow buffers (offsets and the flat coordinates) to gather all rows at once.
+    """
+    rows = len(column)
+    if column.dtype == pl.Null:
+        return np.full((rows, checkpoints), np.nan), np.full((rows, checkpoints), np.nan)
+    try:
+        column = column.cast(pl.List(pl.Array(pl.Float64, 2)))
+    except pl.exceptions.PolarsError:
+        raise ManifestError(
+            f"column 'checkpoints' has type {column.dtype} (or points that are not [x, y]); "
+            "expected a list of [x, y] points"
+        ) from None
+    lists = column.to_arrow()
+    if isinstance(lists, pa.ChunkedArray):
+        lists = lists.combine_chunks()
+    offsets = np.asarray(lists.offsets, dtype=np.int64)
+    lengths = np.diff(offsets)
+    if lists.null_count:
+        lengths[~np.asarray(lists.is_valid())] = 0
+    points = lists.values
+    coordinates = points.values.to_numpy(zero_copy_only=False).astype(np.float64)
+    if points.null_count:
+        null_points = ~np.asarray(points.is_valid())
+        coordinates = coordinates.copy()
+        starts = 2 * (points.offset + np.flatnonzero(null_points))
+        coordinates[starts] = coordinates[starts + 1] = np.nan
+    empty = lengths <= 0
+    if coordinates.size == 0:
+        return np.full((rows, checkpoints), np.nan), np.full((rows, checkpoints), np.nan)
+    index = offsets[:-1, None] + np.minimum(np.arange(checkpoints)[None, :], lengths[:, None] - 1)
+    index[empty] = 0
+    flat = 2 * (points.offset + index)
+    x, y = coordinates[flat], coordinates[flat + 1]
+    x[empty] = np.nan
+    y[empty] = np.nan
+    return x, y
+
+
+def wrap180(degrees: np.ndarray) -> np.ndarray:
+    """Map angle differences in [-540, 540) into [-180, 180), exactly (one add or subtract of 360)."""
+    return np.where(degrees >= 180.0, degrees - 360.0, np.where(degrees < -180.0, degrees + 360.0, degrees))
+
+
+def label_change_mask(
+    frame: pl.DataFrame,
+    speed_threshold: float = 0.1,
+    angle_threshold: float = 0.5,
+    checkpoints: int = 10,
+    brake_as_zero: bool = True,
+) -> pl.Series:
+    """Bool per row, aligned with `frame` whatever its order: is the frame a label change?"""
+    require_columns(frame.columns, label_columns(brake_as_zero), "the label-change filter")
+    return pl.Series(
+        "label_change", _label_change(frame, speed_threshold, angle_threshold, checkpoints, brake_as_zero)
+    )
+
+
+def _label_change(
+    frame: pl.DataFrame, speed_threshold: float, angle_threshold: float, checkpoints: int, brake_as_zero: bool
+) -> np.ndarray:
+    if frame.height == 0:
+        return np.zeros(0, dtype=bool)
+    valid = frame["valid"].fill_null(False).to_numpy().astype(bool)
+    previous = predecessors(frame)
+    has_previous = previous >= 0
+    has_previous[has_previous] = valid[previous[has_previous]]
+    before = np.where(has_previous, previous, 0)
+
+    speed = effective_speed(frame, brake_as_zero)
+    # NaN (unknown) compares false, so `not <=` counts an unknown label as a change.
+    speed_change = ~(np.abs(speed - speed[before]) <= speed_threshold)
+    angles = checkpoint_angles(frame, checkpoints)
+    turn = np.abs(wrap180(angles - angles[before])).max(axis=1)
+    angle_change = ~(turn <= angle_threshold)
+    return valid & (~has_previous | speed_change | angle_change)
+
+
+def _apply(frame: pl.DataFrame, params: dict, seed: int) -> FilterResult:
+    change = _label_change(
+        frame,
+        params["speed_threshold"],
+        params["angle_threshold"],
+        params["checkpoints"],
+        params["brake_as_zero"],
+    )
+    valid = frame["valid"].fill_null(False).to_numpy().astype(bool)
+    drawn = retention_mask(frame["route"], frame["frame"], seed, params["keep_random"])
+    change_s = pl.lit(pl.Series(change))
+    keep = pl.Series(change | (valid & drawn))
+    return FilterResult(
+        keep=keep,
+        reason=pl.when(pl.col("valid").fill_null(False))
+        .then(pl.lit("redundant"))
+        .otherwise(pl.lit("invalid")),
+        keep_reason=pl.when(change_s).then(pl.lit("label_change")).when(pl.lit(keep)).then(pl.lit("random")),
+    )
+
+
+FILTER = Filter(
+    name="label-change",
+    description="The paper's heuristic: keep label changes, and keep_random of the other frames.",
+    apply=_apply,
+    params=(
+        Param(
+            "speed_threshold",
+            "float",
+            0.1,
+            "m/s; a larger target-speed change is a label change",
+            minimum=0.0,
+        ),
+        Param(
+            "angle_threshold", "float", 0.5, "degrees; a larger checkpoint-angle change is one", minimum=0.0
+        ),
+        Param("checkpoints", "int", 10, "path checkpoints compared (TF++ trains on 10)", minimum=1),
+        Param("brake_as_zero", "bool", True, "the speed label is 0 while braking (a brake flip is a change)"),
+        Param(
+            "keep_random",
+            "float",
+            0.14,
+            "probability of keeping a frame that is not a label change",
+            minimum=0.0,
+            maximum=1.0,
+        ),
+    ),
+    columns=lambda params: label_columns(params["brake_as_zero"]),
+    subsampling=True,
+)
