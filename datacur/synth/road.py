@@ -64,22 +64,22 @@ URBAN = Environment(
     segment=(35.0, 110.0),
     radius=(40.0, 250.0),
     limits=(30 * KMH, 40 * KMH, 50 * KMH, 60 * KMH),
-    limit_weights=(0.8, 0.05, 0.08, 0.07),
+    limit_weights=(0.85, 0.03, 0.06, 0.06),
     p_junction=0.85,
     p_light=0.5,
-    p_red=0.65,
+    p_red=0.8,
     p_stop_sign=0.2,
-    p_yield=0.25,
+    p_yield=0.35,
     p_walker=0.07,
     p_follow=0.3,
-    p_jam=0.1,
+    p_jam=0.22,
 )
 INTERURBAN = Environment(
     name="interurban",
     segment=(90.0, 260.0),
     radius=(60.0, 500.0),
-    limits=(50 * KMH, 60 * KMH, 70 * KMH, 80 * KMH),
-    limit_weights=(0.25, 0.45, 0.2, 0.1),
+    limits=(50 * KMH, 55 * KMH, 60 * KMH, 70 * KMH, 80 * KMH),
+    limit_weights=(0.2, 0.4, 0.3, 0.07, 0.03),
     p_junction=0.5,
     p_light=0.4,
     p_red=0.6,
@@ -101,8 +101,8 @@ HIGHWAY = Environment(
     p_stop_sign=0.0,
     p_yield=0.0,
     p_walker=0.0,
-    p_follow=0.5,
-    p_jam=0.35,
+    p_follow=0.6,
+    p_jam=0.5,
 )
 ENVIRONMENTS = {env.name: env for env in (URBAN, INTERURBAN, HIGHWAY)}
 MAX_TARGET = 20.0  # the expert never targets more than this (m/s)
@@ -144,12 +144,12 @@ def _segment(b: _Builder, env: Environment, limit: float) -> None:
         b.targets.append((float(s), 4))
     if rng.random() < env.p_follow:
         s0 = start + rng.uniform(0.0, 0.4) * length
-        speed = min(limit, MAX_TARGET) * rng.uniform(0.35, 0.8)
+        speed = min(limit, MAX_TARGET) * rng.uniform(0.15, 0.8)
         car = str(rng.choice(CAR_TYPES))
         b.follows.append(Follow(s0, s0 + rng.uniform(30, 120), speed, b.next_actor(), car, rng.uniform(0, 6)))
     if rng.random() < env.p_jam:
         s = start + rng.uniform(0.3, 0.9) * length
-        wait, creep = int(rng.integers(20, 140)), int(rng.integers(6, 40))
+        wait, creep = int(rng.integers(30, 180)), int(rng.integers(8, 40))
         car = str(rng.choice(CAR_TYPES))
         b.events.append(Event(s, VEHICLE, wait, creep, rng.uniform(0.3, 3.0), b.next_actor(), car))
     b.add(length, curvature, limit, False)
@@ -164,12 +164,12 @@ def _junction(b: _Builder, env: Environment, limit: float) -> None:
     control = rng.random()
     if control < env.p_light:
         if rng.random() < env.p_red:
-            b.events.append(Event(entry - 1.5, RED_LIGHT, int(rng.integers(40, 180)), 0, 0.0, b.next_actor()))
+            b.events.append(Event(entry - 1.5, RED_LIGHT, int(rng.integers(50, 220)), 0, 0.0, b.next_actor()))
     elif control < env.p_light + env.p_stop_sign:
         b.events.append(Event(entry - 1.0, STOP_SIGN, int(rng.integers(3, 10)), 0, 0.0, b.next_actor()))
     elif rng.random() < env.p_yield:
         car = str(rng.choice(CAR_TYPES))
-        wait, creep = int(rng.integers(6, 40)), int(rng.integers(4, 20))
+        wait, creep = int(rng.integers(6, 40)), int(rng.integers(6, 30))
         b.events.append(Event(entry - 1.0, VEHICLE, wait, creep, rng.uniform(0.8, 3.5), b.next_actor(), car))
     if turn == 3:
         b.add(rng.uniform(15.0, 30.0), 0.0, limit, True)
@@ -178,10 +178,15 @@ def _junction(b: _Builder, env: Environment, limit: float) -> None:
         b.add(radius * np.pi / 2, sign / radius, limit, True)
     b.targets.append((b.length, 4))
     if rng.random() < env.p_walker:
-        walker = str(rng.choice(WALKER_TYPES))
-        b.events.append(
-            Event(b.length + 4.0, WALKER, int(rng.integers(8, 40)), 0, 0.0, b.next_actor(), walker)
-        )
+        _walker(b, b.length + 4.0, (8, 40))
+
+
+def _walker(b: _Builder, s: float, wait: tuple[int, int]) -> None:
+    """A pedestrian crossing at `s`: the ego waits, then creeps on while they clear the lane."""
+    rng = b.rng
+    walker = str(rng.choice(WALKER_TYPES))
+    frames, creep = int(rng.integers(*wait)), int(rng.integers(3, 12))
+    b.events.append(Event(s, WALKER, frames, creep, rng.uniform(1.0, 3.0), b.next_actor(), walker))
 
 
 def _special(b: _Builder, special: str, at: float, limit: float) -> np.ndarray | None:
@@ -192,8 +197,7 @@ def _special(b: _Builder, special: str, at: float, limit: float) -> np.ndarray |
         b.events.append(Event(at - 8.0, OBSTACLE, int(rng.integers(20, 120)), 0, 0.0, b.next_actor(), kind))
         return np.array([at])
     if special == "walker":
-        walker = str(rng.choice(WALKER_TYPES))
-        b.events.append(Event(at, WALKER, int(rng.integers(10, 50)), 0, 0.0, b.next_actor(), walker))
+        _walker(b, at, (10, 50))
     elif special == "cut_in":
         car = str(rng.choice(CAR_TYPES))
         speed = min(limit, MAX_TARGET) * rng.uniform(0.3, 0.6)

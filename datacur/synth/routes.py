@@ -55,6 +55,9 @@ TOWNS = (
 )
 TOWN_WEIGHTS = (0.04, 0.04, 0.05, 0.06, 0.05, 0.05, 0.03, 0.05, 0.35, 0.2, 0.08)
 
+#: Amplitude range (m) of each of the three sine waves of lateral tracking error.
+WOBBLE = (0.008, 0.045)
+
 #: Leaderboard outcomes, dealt from a shuffled deck so every 20 routes hold each one.
 STATUS_DECK = (
     ("Perfect", "none"),
@@ -178,7 +181,7 @@ def simulate(spec: RouteSpec, road_rng: np.random.Generator, rng: np.random.Gene
     route_end = float(motion.s[-1] + rng.uniform(3.6, 9.0))
     n_waves = 3
     wobble = (
-        rng.uniform(0.01, 0.06, n_waves) * rng.choice([0.5, 1.0, 1.5]),
+        rng.uniform(*WOBBLE, n_waves) * rng.choice([0.5, 1.0, 1.5]),
         rng.uniform(8.0, 45.0, n_waves),
         rng.uniform(0, 2 * np.pi, n_waves),
     )
