@@ -1,0 +1,229 @@
+"""`write_report`: one self-contained HTML page of a manifest's statistics (inline SVG charts and CSS, no
+script, no network), optionally comparing it with another manifest (e.g. raw vs filtered).
+
+The work is aggregation (datacur.report.aggregate / changes) into small tables, charts drawn from
+those (plots), and HTML composed with the stdlib (html); sections live in sections / filter_sections.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import polars as pl
+import pyarrow.parquet as pq
+
+from datacur import __version__
+from datacur.errors import ManifestError, OutputError
+from datacur.filters.label_change import label_change_mask, label_columns
+from datacur.manifest import read_manifest, read_metadata, require_columns
+from datacur.report import aggregate, changes, filter_sections, sections
+from datacur.report.context import Context
+from datacur.report.html import page
+
+__all__ = ["ReportSummary", "default_output", "write_report"]
+
+#: Columns the report needs in every manifest.
+REQUIRED = ("route", "scenario", "town", "frame", "valid", "speed", "target_speed", "brake")
+
+#: Columns read when present (everything the sections use; sensor paths and poses are skipped).
+OPTIONAL = (
+    "root",
+    "repetition",
+    "error",
+    "error_kind",
+    "checkpoints",
+    "route_status",
+    "route_score",
+    "route_completion",
+    "num_infractions",
+    *(f"infractions_{kind}" for kind in aggregate.INFRACTION_KINDS),
+    *aggregate.FLAG_COLUMNS,
+    "measurements_path",
+    "keep_reason",
+    "kept",
+    "drop_reason",
+)
+
+#: Parameters of the label-change test, with the filter's defaults.
+LABEL_CHANGE_DEFAULTS = {
+    "speed_threshold": 0.1,
+    "angle_threshold": 0.5,
+    "checkpoints": 10,
+    "brake_as_zero": True,
+}
+
+Progress = Callable[[str], None]
+
+
+@dataclass
+class ReportSummary:
+    """What `write_report` wrote: the file, its size, what it covers, how long it took."""
+
+    path: Path
+    bytes: int
+    frames: int
+    compared_frames: int | None
+    sections: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def default_output(manifest_path: str | os.PathLike) -> Path:
+    """`<manifest stem>.report.html` beside the manifest."""
+    path = Path(manifest_path)
+    return path.with_name(f"{path.stem}.report.html")
+
+
+def load(path: str | os.PathLike) -> tuple[pl.DataFrame, dict]:
+    """The columns of a manifest the report reads, and its metadata; ManifestError if unusable."""
+    metadata = read_metadata(path)
+    names = pq.read_schema(path).names
+    require_columns(names, REQUIRED, f"the report ({path})")
+    wanted = [*REQUIRED, *OPTIONAL, *(name for name in names if "bytes" in name)]
+    frame = read_manifest(path, columns=[name for name in dict.fromkeys(wanted) if name in names])
+    if "error" not in frame.columns:
+        frame = frame.with_columns(pl.lit(None, pl.String).alias("error"))
+    return frame.with_columns(pl.col("valid").fill_null(False)), metadata
+
+
+def label_change_parameters(metadata: dict | None) -> dict:
+    """The label-change parameters of the last filter step in `metadata`'s lineage, else the defaults."""
+    parameters = dict(LABEL_CHANGE_DEFAULTS)
+    step = changes.filter_step(metadata) or {}
+    for entry in (step.get("parameters") or {}).get("filters") or []:
+        if isinstance(entry, dict) and entry.get("name") == "label-change":
+            given = entry.get("params") or {}
+            parameters.update({k: given[k] for k in LABEL_CHANGE_DEFAULTS if given.get(k) is not None})
+    return parameters
+
+
+def _label_changes(frame: pl.DataFrame, parameters: dict) -> tuple[pl.Series | None, str]:
+    """The label-change flags of `frame` and a sentence saying where they come from."""
+    kind = aggregate.manifest_kind(frame)
+    if kind == "filtered":
+        return (frame["keep_reason"] == "label_change").fill_null(False), (
+            "This manifest holds only kept frames, so the label-change test cannot be re-run on it; "
+            "a frame counts as a label change when the filter recorded keep_reason = label_change."
+        )
+    if any(column not in frame.columns for column in label_columns(parameters["brake_as_zero"])):
+        return None, "The label-change test needs the checkpoints column."
+    mask = label_change_mask(frame, **parameters)
+    return mask, (
+        f"A frame is a label change when its effective target speed (0 while braking) changes by more than "
+        f"{parameters['speed_threshold']} m/s, or the angle to any of its first {parameters['checkpoints']} path "
+        f"checkpoints by more than {parameters['angle_threshold']}°, against the previous frame (the paper's "
+        "heuristic, as datacur filter applies it). The filter keeps all of them."
+    )
+
+
+def build_context(
+    path: str | os.PathLike, compare_path: str | os.PathLike | None = None, progress: Progress | None = None
+) -> Context:
+    """Load the manifest(s) and compute the values several sections share."""
+    say = progress or (lambda _message: None)
+    say(f"reading {Path(path).name}")
+    frame, metadata = load(path)
+    other = other_metadata = None
+    if compare_path is not None:
+        say(f"reading {Path(compare_path).name}")
+        other, other_metadata = load(compare_path)
+    say("routes")
+    routes = aggregate.route_table(frame, metadata)
+    say("label changes")
+    label_change, note = _label_changes(frame, label_change_parameters(other_metadata or metadata))
+    kept = filter_sections.kept_flags(frame, other)
+    return Context(
+        path=str(path),
+        frame=frame,
+        metadata=metadata,
+        routes=routes,
+        label_change=label_change,
+        label_change_note=note,
+        kept=kept,
+        other_path=str(compare_path) if compare_path is not None else None,
+        other=other,
+        other_metadata=other_metadata,
+    )
+
+
+def render_report(ctx: Context, progress: Progress | None = None) -> tuple[str, list[str]]:
+    """The HTML page of `ctx` and the titles of its sections."""
+    say = progress or (lambda _message: None)
+    builders = [
+        ("overview", sections.overview_section),
+        ("routes", sections.routes_section),
+        ("scenarios", sections.scenarios_section),
+        ("speed labels", sections.speed_section),
+        ("label changes", filter_sections.label_change_section),
+    ]
+    if ctx.other is not None:
+        builders.append(("comparison", filter_sections.compare_section))
+    builders.append(("data problems", filter_sections.problems_section))
+    built = []
+    for name, build in builders:
+        say(name)
+        built.append(build(ctx))
+    name = Path(ctx.path).name
+    compared = f" compared with {ctx.other_path}" if ctx.other_path else ""
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    subtitle = f"{ctx.path}{compared} · {ctx.frame.height:,} frames · generated {stamp}"
+    footer = f"datacur {__version__} · self-contained page: no script, no network"
+    return page(f"datacur report: {name}", subtitle, built, footer), [s.title for s in built]
+
+
+def write_text_atomically(text: str, path: Path) -> int:
+    """Write `text` to `path` via a temp file in the same folder and os.replace; returns the bytes written."""
+    data = text.encode("utf-8")
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)
+    except OSError as error:
+        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
+    finally:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+    return len(data)
+
+
+def write_report(
+    manifest_path: str | os.PathLike,
+    out_path: str | os.PathLike,
+    compare_path: str | os.PathLike | None = None,
+    progress: Progress | None = None,
+) -> ReportSummary:
+    """Write the HTML report of `manifest_path` (compared with `compare_path` if given) to `out_path`.
+
+    `progress`, if given, is called with a short name of each step. ManifestError when an input is
+    not a usable manifest, OutputError when `out_path` cannot be written.
+    """
+    started = time.perf_counter()
+    out = Path(out_path)
+    if out.is_dir():
+        raise OutputError(
+            f"cannot write {out}: it is a folder; give a file name such as {out / 'report.html'}"
+        )
+    if not out.parent.is_dir():
+        raise OutputError(f"cannot write {out}: folder {out.parent} does not exist")
+    ctx = build_context(manifest_path, compare_path, progress)
+    if ctx.frame.height == 0:
+        raise ManifestError(f"{manifest_path}: the manifest has no rows; there is nothing to report")
+    text, titles = render_report(ctx, progress)
+    if progress:
+        progress(f"writing {out.name}")
+    written = write_text_atomically(text, out)
+    return ReportSummary(
+        path=out,
+        bytes=written,
+        frames=ctx.frame.height,
+        compared_frames=ctx.other.height if ctx.other is not None else None,
+        sections=titles,
+        seconds=time.perf_counter() - started,
+    )

@@ -1,0 +1,220 @@
+"""Aggregations about which frames a filter keeps: label-change timelines and a base-vs-filtered comparison.
+
+Pure polars / numpy like `aggregate`; the label-change mask itself comes from
+datacur.filters.label_change so the report shows exactly what the filter decides.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import polars as pl
+
+from datacur.labels import SPEED_CLASSES, speed_class_index
+
+#: The checkpoint whose angle a timeline shows (the 10th, the last one TF++ trains on).
+TIMELINE_CHECKPOINT = 10
+
+
+def _keys(frame: pl.DataFrame) -> list[str]:
+    return ["root", "route"] if "root" in frame.columns else ["route"]
+
+
+def effective_target_speed() -> pl.Expr:
+    """0 when braking, else the target speed: the quantity the speed label encodes."""
+    return (
+        pl.when(pl.col("brake")).then(0.0).otherwise(pl.col("target_speed")).alias("effective_target_speed")
+    )
+
+
+def checkpoint_angle(checkpoint: int = TIMELINE_CHECKPOINT, dtype: pl.DataType | None = None) -> pl.Expr:
+    """degrees(atan2(y, x)) of the `checkpoint`-th point (1-based; short lists repeat their last point)."""
+    points = pl.col("checkpoints")
+    point = points.list.get(pl.min_horizontal(points.list.len(), checkpoint) - 1, null_on_oob=True)
+    inner = dtype.inner if isinstance(dtype, pl.List) else None
+    if isinstance(inner, pl.Array):
+        x, y = point.arr.get(0), point.arr.get(1)
+    else:
+        x, y = point.list.get(0, null_on_oob=True), point.list.get(1, null_on_oob=True)
+    return pl.arctan2(y, x).degrees().alias("checkpoint_angle")
+
+
+def example_routes(frame: pl.DataFrame, count: int = 3) -> list[dict]:
+    """Up to `count` routes to draw timelines for: the longest valid route of each of the biggest scenarios."""
+    keys = _keys(frame)
+    lengths = (
+        frame.filter(pl.col("valid"))
+        .group_by([*keys, "scenario"])
+        .agg(pl.len().alias("frames"))
+        .sort(["frames", *keys], descending=[True, *([False] * len(keys))])
+    )
+    chosen = lengths.unique("scenario", keep="first", maintain_order=True).head(count)
+    return chosen.select(keys).to_dicts()
+
+
+def timeline(
+    frame: pl.DataFrame, route: dict, label_change: pl.Series, kept: pl.Series | None
+) -> pl.DataFrame:
+    """One route in frame order: effective target speed, checkpoint angle, label_change and kept flags."""
+    columns = [effective_target_speed(), label_change.alias("label_change")]
+    if "checkpoints" in frame.columns:
+        columns.append(checkpoint_angle(dtype=frame.schema["checkpoints"]))
+    else:
+        columns.append(pl.lit(None, pl.Float64).alias("checkpoint_angle"))
+    columns.append(kept.alias("kept") if kept is not None else pl.lit(None, pl.Boolean).alias("kept"))
+    selected = frame.with_columns(columns)
+    for key, value in route.items():
+        selected = selected.filter(pl.col(key) == value)
+    return selected.select(
+        "frame", "valid", "effective_target_speed", "checkpoint_angle", "label_change", "kept"
+    ).sort("frame")
+
+
+# --- base vs filtered ---------------------------------------------------------------------------
+
+
+def kept_in(base: pl.DataFrame, other: pl.DataFrame) -> pl.Series:
+    """For each row of `base`: is the same (root, route, frame) among the kept rows of `other`?"""
+    keys = [k for k in (*_keys(base), "frame") if k in other.columns]
+    rows = other.filter(pl.col("kept")) if "kept" in other.columns else other
+    present = rows.select(keys).unique().with_columns(pl.lit(True).alias("kept"))
+    joined = base.select(keys).with_row_index("row").join(present, on=keys, how="left").sort("row")
+    return joined["kept"].fill_null(False)
+
+
+def kept_column(frame: pl.DataFrame) -> pl.Series | None:
+    """The frame's own kept flags: `kept` of a --keep-all manifest, True for a filtered one, else None."""
+    if "kept" in frame.columns:
+        return frame["kept"].fill_null(False)
+    if "keep_reason" in frame.columns:
+        return pl.Series("kept", np.ones(frame.height, dtype=bool))
+    return None
+
+
+def kept_share_by(frame: pl.DataFrame, kept: pl.Series, by: str) -> pl.DataFrame:
+    """Per value of `by`: frames, kept frames and the kept share; by frames, descending."""
+    return (
+        frame.select(pl.col(by).fill_null("(none)"), kept.alias("kept"))
+        .group_by(by)
+        .agg(pl.len().alias("frames"), pl.col("kept").sum().cast(pl.Int64))
+        .with_columns((pl.col("kept") / pl.col("frames")).alias("share"))
+        .sort(["frames", by], descending=[True, False])
+    )
+
+
+def kept_share_by_class(
+    frame: pl.DataFrame, kept: pl.Series, classes: Sequence[float] = SPEED_CLASSES
+) -> pl.DataFrame:
+    """Per hard speed class of the valid frames: frames, kept frames and the kept share."""
+    valid = frame["valid"].fill_null(False)
+    index = speed_class_index(frame["target_speed"].filter(valid), frame["brake"].filter(valid), classes)
+    table = pl.DataFrame({"class": index, "kept": kept.filter(valid).to_numpy()}).filter(pl.col("class") >= 0)
+    counts = table.group_by("class").agg(pl.len().alias("frames"), pl.col("kept").sum().cast(pl.Int64))
+    every = pl.DataFrame(
+        {"class": np.arange(len(classes), dtype=np.int64), "speed": np.asarray(classes, float)}
+    )
+    return (
+        every.join(counts, on="class", how="left")
+        .with_columns(
+            pl.col("frames").fill_null(0).cast(pl.Int64), pl.col("kept").fill_null(0).cast(pl.Int64)
+        )
+        .with_columns((pl.col("kept") / pl.col("frames").clip(lower_bound=1)).alias("share"))
+    )
+
+
+def keep_reasons(frame: pl.DataFrame) -> pl.DataFrame:
+    """Kept frames per keep_reason (and dropped frames per drop_reason for a --keep-all manifest)."""
+    parts = []
+    if "keep_reason" in frame.columns:
+        kept = frame.filter(pl.col("kept")) if "kept" in frame.columns else frame
+        parts.append(
+            kept.group_by(pl.col("keep_reason").fill_null("(none)").alias("reason"))
+            .agg(pl.len().alias("frames"))
+            .with_columns(pl.lit("kept").alias("outcome"))
+        )
+    if "drop_reason" in frame.columns:
+        parts.append(
+            frame.filter(pl.col("drop_reason").is_not_null())
+            .group_by(pl.col("drop_reason").alias("reason"))
+            .agg(pl.len().alias("frames"))
+            .with_columns(pl.lit("dropped").alias("outcome"))
+        )
+    if not parts:
+        return pl.DataFrame(schema={"outcome": pl.String, "reason": pl.String, "frames": pl.UInt32})
+    return (
+        pl.concat(parts)
+        .select("outcome", "reason", "frames")
+        .sort(["outcome", "frames"], descending=[True, True])
+    )
+
+
+def filter_step(metadata: dict | None) -> dict | None:
+    """The last `filter` step of a manifest's lineage, or None."""
+    steps = [s for s in (metadata or {}).get("lineage") or [] if s.get("command") == "filter"]
+    return steps[-1] if steps else None
+
+
+def waterfall(metadata: dict | None) -> pl.DataFrame | None:
+    """Filter steps of the last filter in a manifest's lineage: step, rows_in, dropped, rows_out, why.
+
+    Reads the lineage step's `steps` (a list of {name, rows_in, dropped, reasons}); without them,
+    one step from the step's rows_in / rows_out. None when the lineage has no filter step.
+    """
+    step = filter_step(metadata)
+    if step is None:
+        return None
+    rows = [
+        {
+            "step": str(entry.get("name") or "?"),
+            "rows_in": int(entry["rows_in"]),
+            "dropped": int(entry["dropped"]),
+            "why": ", ".join(f"{rule} {n:,}" for rule, n in (entry.get("reasons") or {}).items() if n),
+        }
+        for entry in step.get("steps") or []
+        if isinstance(entry, dict) and entry.get("rows_in") is not None and entry.get("dropped") is not None
+    ]
+    if not rows:
+        if step.get("rows_in") is None or step.get("rows_out") is None:
+            return None
+        rows = [
+            {
+                "step": "filter",
+                "rows_in": step["rows_in"],
+                "dropped": step["rows_in"] - step["rows_out"],
+                "why": "",
+            }
+        ]
+    schema = {"step": pl.String, "rows_in": pl.Int64, "dropped": pl.Int64, "why": pl.String}
+    return pl.DataFrame(rows, schema=schema).with_columns(
+        (pl.col("rows_in") - pl.col("dropped")).alias("rows_out")
+    )
+
+
+# --- data problems ------------------------------------------------------------------------------
+
+
+def error_kinds(frame: pl.DataFrame, examples: int = 3) -> pl.DataFrame:
+    """Invalid frames per error kind: frames, routes, and a few example paths with their errors."""
+    invalid = frame.filter(~pl.col("valid"))
+    kind = pl.col("error_kind") if "error_kind" in invalid.columns else pl.lit(None, pl.String)
+    where = pl.col("route") + pl.lit(" · frame ") + pl.col("frame").cast(pl.String)
+    example = pl.concat_str([where, pl.col("error").fill_null("no error message")], separator=": ")
+    return (
+        invalid.with_columns(kind.fill_null("unknown").alias("kind"), example.alias("example"))
+        .sort(_keys(invalid) + ["frame"])
+        .group_by("kind")
+        .agg(
+            pl.len().alias("frames"),
+            pl.col("route").n_unique().alias("routes"),
+            pl.col("example").head(examples),
+        )
+        .sort(["frames", "kind"], descending=[True, False])
+    )
+
+
+def route_errors(routes: pl.DataFrame, limit: int = 20) -> pl.DataFrame:
+    """Routes whose folder could not be fully read (no results file, no frames, ...): route, error."""
+    if "error" not in routes.columns:
+        return pl.DataFrame(schema={"route": pl.String, "error": pl.String})
+    return routes.filter(pl.col("error").is_not_null()).select("route", "error").sort("route").head(limit)

@@ -1,0 +1,203 @@
+"""HTML building blocks of the report (stdlib only): one page, inline CSS, images as data URIs, no script.
+
+Every function returns an HTML string with all text escaped; callers compose them.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from string import Template
+
+CSS = """
+:root { --ink: #27313d; --muted: #5f6b78; --line: #dfe3e8; --band: #f5f7f9; --blue: #3467a6;
+        --green: #3d9a5b; --red: #c4473d; --amber: #d6a534; }
+* { box-sizing: border-box; }
+body { margin: 0; color: var(--ink); background: #eef1f4;
+       font: 14px/1.5 "DejaVu Sans", "Segoe UI", Helvetica, Arial, sans-serif; }
+header { background: #1f2b38; color: #fff; padding: 22px 0 18px; }
+header h1 { margin: 0 0 4px; font-size: 24px; font-weight: 600; }
+header p { margin: 0; color: #c9d3dd; font-size: 13px; overflow-wrap: anywhere; }
+.wrap { max-width: 1180px; margin: 0 auto; padding: 0 24px; }
+nav { background: #fff; border-bottom: 1px solid var(--line); padding: 8px 0; }
+nav a { color: var(--blue); text-decoration: none; margin-right: 18px; font-size: 13px; white-space: nowrap; }
+main { padding: 18px 0 40px; }
+section { background: #fff; border: 1px solid var(--line); border-radius: 6px; padding: 6px 22px 18px;
+          margin-bottom: 18px; }
+h2 { font-size: 19px; margin: 14px 0 6px; border-bottom: 2px solid var(--blue); padding-bottom: 4px; }
+h3 { font-size: 15px; margin: 18px 0 6px; }
+p.lead, p.note { color: var(--muted); margin: 4px 0 10px; }
+p.note { font-size: 13px; }
+.cards { display: grid; grid-template-columns: repeat(auto-fill, minmax(165px, 1fr)); gap: 10px; margin: 12px 0; }
+.card { background: var(--band); border-radius: 5px; padding: 8px 12px; border-left: 4px solid var(--blue); }
+.card.good { border-left-color: var(--green); } .card.bad { border-left-color: var(--red); }
+.card.warn { border-left-color: var(--amber); }
+.card .value { font-size: 21px; font-weight: 600; font-variant-numeric: tabular-nums; }
+.card .label { font-size: 12px; color: var(--muted); }
+.grid { display: grid; grid-template-columns: 1fr 1fr; gap: 18px; align-items: start; }
+figure { margin: 10px 0; }
+figure img { display: block; width: 100%; height: auto; }
+figcaption { font-size: 12.5px; color: var(--muted); margin-top: 2px; }
+table { border-collapse: collapse; width: auto; max-width: 100%; margin: 8px 0 12px; font-size: 13px; }
+table.wide { width: 100%; }
+th, td { padding: 4px 14px 4px 8px; border-bottom: 1px solid var(--line); text-align: left; vertical-align: top; }
+th { background: var(--band); font-weight: 600; white-space: nowrap; }
+tbody tr:nth-child(even) td { background: #fafbfc; }
+td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+code { font: 12px "DejaVu Sans Mono", monospace; white-space: nowrap; }
+code.path { white-space: normal; overflow-wrap: anywhere; }
+table.facts th { background: none; color: var(--muted); font-weight: normal; }
+.scroll { max-height: 420px; overflow: auto; border: 1px solid var(--line); }
+.scroll table { margin: 0; }
+footer { color: var(--muted); font-size: 12px; text-align: center; padding: 0 0 24px; }
+@media (max-width: 900px) { .grid { grid-template-columns: 1fr; } }
+"""
+
+PAGE = Template("""<!doctype html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>$title</title>
+<style>$css</style>
+</head>
+<body>
+<header><div class="wrap"><h1>$title</h1><p>$subtitle</p></div></header>
+<nav><div class="wrap">$nav</div></nav>
+<main><div class="wrap">
+$sections
+</div></main>
+<footer>$footer</footer>
+</body>
+</html>
+""")
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the page: an anchor id, a heading and its HTML body."""
+
+    id: str
+    title: str
+    body: str
+
+
+def esc(text: object) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def page(title: str, subtitle: str, sections: Sequence[Section], footer: str) -> str:
+    """The whole document: header, a table of contents, the sections, a footer."""
+    nav = "".join(f'<a href="#{esc(s.id)}">{esc(s.title)}</a>' for s in sections)
+    body = "\n".join(
+        f'<section id="{esc(s.id)}">\n<h2>{esc(s.title)}</h2>\n{s.body}\n</section>' for s in sections
+    )
+    return PAGE.substitute(
+        title=esc(title), subtitle=esc(subtitle), css=CSS, nav=nav, sections=body, footer=esc(footer)
+    )
+
+
+def figure(svg: bytes, caption: str, alt: str | None = None) -> str:
+    """An SVG image as a base64 data URI, with a caption."""
+    data = base64.b64encode(svg).decode("ascii")
+    return (
+        f'<figure><img alt="{esc(alt or caption)}" src="data:image/svg+xml;base64,{data}">'
+        f"<figcaption>{esc(caption)}</figcaption></figure>"
+    )
+
+
+def grid(*cells: str) -> str:
+    """Cells side by side (two columns; one column on narrow screens)."""
+    return '<div class="grid">' + "".join(f"<div>{c}</div>" for c in cells) + "</div>"
+
+
+def cards(items: Iterable[tuple[str, str] | tuple[str, str, str]]) -> str:
+    """Headline numbers: (value, label[, tone]) with tone one of good / bad / warn."""
+    parts = []
+    for item in items:
+        value, label, tone = (*item, "")[:3]
+        parts.append(
+            f'<div class="card {esc(tone)}"><div class="value">{esc(value)}</div><div class="label">{esc(label)}</div></div>'
+        )
+    return '<div class="cards">' + "".join(parts) + "</div>"
+
+
+def table(
+    headers: Sequence[str],
+    rows: Iterable[Sequence[object]],
+    numeric: Sequence[bool] | None = None,
+    scroll: bool = False,
+    wide: bool = False,
+) -> str:
+    """A table; cells are escaped unless wrapped in `Raw`; `numeric` columns are right-aligned."""
+    numeric = list(numeric or [False] * len(headers))
+    head = "".join(
+        f'<th class="num">{esc(h)}</th>' if n else f"<th>{esc(h)}</th>"
+        for h, n in zip(headers, numeric, strict=True)
+    )
+    body = []
+    for row in rows:
+        cells = "".join(
+            f'<td class="num">{_cell(c)}</td>' if n else f"<td>{_cell(c)}</td>"
+            for c, n in zip(row, numeric, strict=True)
+        )
+        body.append(f"<tr>{cells}</tr>")
+    css = ' class="wide"' if wide or scroll else ""
+    markup = f"<table{css}><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+    return f'<div class="scroll">{markup}</div>' if scroll else markup
+
+
+def facts(items: Iterable[tuple[str, object]]) -> str:
+    """A two-column table of named values (name in the first column, no header row)."""
+    rows = "".join(f"<tr><th>{esc(name)}</th><td>{_cell(value)}</td></tr>" for name, value in items)
+    return f'<table class="facts"><tbody>{rows}</tbody></table>'
+
+
+class Raw(str):
+    """Trusted HTML that `table` inserts as is."""
+
+
+def _cell(value: object) -> str:
+    return value if isinstance(value, Raw) else esc("" if value is None else value)
+
+
+def code(text: object, path: bool = False) -> Raw:
+    """Monospace text; `path` lets long paths wrap anywhere, other code never wraps."""
+    css = ' class="path"' if path else ""
+    return Raw(f"<code{css}>{esc(text)}</code>")
+
+
+def lines(items: Iterable[Raw | str]) -> Raw:
+    """Cell content: one item per line."""
+    return Raw("<br>".join(_cell(item) for item in items))
+
+
+def paragraph(text: str, kind: str = "lead") -> str:
+    return f'<p class="{esc(kind)}">{esc(text)}</p>'
+
+
+def heading(text: str) -> str:
+    return f"<h3>{esc(text)}</h3>"
+
+
+# --- number formatting --------------------------------------------------------------------------
+
+
+def count(value: int | float | None) -> str:
+    return "–" if value is None else f"{value:,.0f}"
+
+
+def share(value: float | None, digits: int = 1) -> str:
+    return "–" if value is None else f"{value:.{digits}%}"
+
+
+def size(value: int | None) -> str:
+    if value is None:
+        return "unknown"
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if value < 1000 or unit == "TB":
+            return f"{value:,.0f} {unit}" if unit == "B" else f"{value:,.1f} {unit}"
+        value /= 1000
+    return ""

@@ -1,0 +1,317 @@
+"""The report's charts, drawn with matplotlib's object API (Figure, no pyplot state) into SVG bytes.
+
+Each function takes small aggregated tables or arrays (see `aggregate`) and returns the SVG of one
+figure. One palette and one axis style keep the page consistent.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.colors import LogNorm, to_rgb
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, NullFormatter, PercentFormatter
+
+BLUE = "#3467a6"
+ORANGE = "#e0863a"
+GREEN = "#3d9a5b"
+RED = "#c4473d"
+GREY = "#9aa3ad"
+LIGHT = "#dfe3e8"
+AMBER = "#d6a534"
+INK = "#27313d"
+
+STATUS_COLORS = {"Perfect": GREEN, "Completed": BLUE, "Failed": RED, "no results": GREY, "other": AMBER}
+
+#: Width in inches of a full-width and a half-width figure (the page is ~1100 px wide).
+FULL = 10.8
+HALF = 5.3
+
+
+def _figure(width: float, height: float, **subplots) -> tuple[Figure, object]:
+    figure = Figure(figsize=(width, height), layout="constrained")
+    axes = figure.subplots(**subplots)
+    for ax in np.atleast_1d(axes).ravel():
+        _style(ax)
+    return figure, axes
+
+
+def _style(ax) -> None:
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+    for side in ("left", "bottom"):
+        ax.spines[side].set_color(GREY)
+    ax.tick_params(colors=INK, labelsize=8.5, length=3, color=GREY)
+    ax.xaxis.label.set_color(INK)
+    ax.yaxis.label.set_color(INK)
+    ax.xaxis.label.set_size(9)
+    ax.yaxis.label.set_size(9)
+    ax.set_axisbelow(True)
+
+
+def render(figure: Figure) -> bytes:
+    """The figure as standalone SVG bytes."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="svg", metadata={"Date": None}, facecolor="white")
+    return buffer.getvalue()
+
+
+def _thousands(value: float, _position=None) -> str:
+    if abs(value) >= 1e6:
+        return f"{value / 1e6:.1f}M".replace(".0M", "M")
+    if abs(value) >= 1e4:
+        return f"{value / 1e3:.0f}k"
+    return f"{value:,.0f}" if float(value).is_integer() else f"{value:,.4g}"
+
+
+#: A white box under bar labels, so a reference line does not cross them.
+_LABEL_BOX = {"boxstyle": "square,pad=0.05", "facecolor": "white", "edgecolor": "none", "alpha": 0.85}
+
+
+def hbar(
+    labels: Sequence[str],
+    values: Sequence[float],
+    xlabel: str,
+    colors: Sequence[str] | str = BLUE,
+    percent: bool = False,
+    reference: float | None = None,
+    reference_label: str | None = None,
+    width: float = HALF,
+) -> bytes:
+    """Horizontal bars, first label on top, each bar labelled with its value."""
+    count = max(len(labels), 1)
+    figure, ax = _figure(width, 0.7 + 0.24 * count)
+    positions = np.arange(len(labels))
+    bars = ax.barh(positions, values, color=colors, height=0.7)
+    ax.set_yticks(positions, labels)
+    ax.invert_yaxis()
+    ax.set_xlabel(xlabel)
+    ax.grid(axis="x", color=LIGHT, linewidth=0.8)
+    if percent:
+        ax.xaxis.set_major_formatter(PercentFormatter(1.0, decimals=0))
+        text = [f"{v:.1%}" for v in values]
+    else:
+        ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
+        text = [f"{v:,.0f}" for v in values]
+    ax.bar_label(bars, text, padding=3, fontsize=7.5, color=INK, bbox=_LABEL_BOX)
+    top = max([float(v) for v in values] + [reference or 0.0, 1e-9])
+    ax.set_xlim(0, top * 1.16)
+    if reference is not None:
+        ax.axvline(reference, color=INK, linewidth=1, linestyle="--", zorder=1)
+        ax.text(reference, -0.75, f" {reference_label or ''}", fontsize=7.5, color=INK, va="bottom")
+    ax.spines["left"].set_visible(False)
+    ax.tick_params(axis="y", length=0)
+    return render(figure)
+
+
+def histogram(values: np.ndarray, xlabel: str, ylabel: str, bins: int = 30, width: float = HALF) -> bytes:
+    """A plain histogram of `values` (e.g. frames per route), with its median marked."""
+    figure, ax = _figure(width, 2.8)
+    values = np.asarray(values, dtype=float)
+    if values.size:
+        ax.hist(values, bins=bins, color=BLUE, edgecolor="white", linewidth=0.6)
+        median = float(np.median(values))
+        ax.axvline(median, color=ORANGE, linewidth=1.5, linestyle="--", label=f"median {median:,.0f}")
+        ax.legend(frameon=False, fontsize=8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(axis="y", color=LIGHT, linewidth=0.8)
+    ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
+    return render(figure)
+
+
+def town_colors(towns: Sequence[str]) -> dict[str, tuple]:
+    """A fixed colour per town, in sorted order, from a qualitative map."""
+    palette = colormaps["tab20"].colors if len(towns) > 10 else colormaps["tab10"].colors
+    return {town: palette[i % len(palette)] for i, town in enumerate(sorted(towns))}
+
+
+def stacked_hbar(
+    categories: Sequence[str], stacks: dict[str, np.ndarray], colors: dict[str, tuple], xlabel: str
+) -> bytes:
+    """Horizontal bars stacked by `stacks` (name -> value per category), legend at the right."""
+    figure, ax = _figure(FULL, 0.9 + 0.22 * max(len(categories), 1))
+    positions = np.arange(len(categories))
+    left = np.zeros(len(categories))
+    for name, values in stacks.items():
+        ax.barh(positions, values, left=left, color=colors[name], height=0.75, label=name, linewidth=0)
+        left = left + values
+    for y, total in zip(positions, left, strict=True):
+        ax.text(total, y, f" {total:,.0f}", va="center", fontsize=7.5, color=INK)
+    ax.set_yticks(positions, categories)
+    ax.invert_yaxis()
+    ax.set_xlim(0, max(float(left.max()) if left.size else 1.0, 1.0) * 1.1)
+    ax.set_xlabel(xlabel)
+    ax.grid(axis="x", color=LIGHT, linewidth=0.8)
+    ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
+    ax.spines["left"].set_visible(False)
+    ax.tick_params(axis="y", length=0)
+    ax.legend(
+        frameon=False, fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="town", title_fontsize=8
+    )
+    return render(figure)
+
+
+def class_labels(classes: Sequence[float]) -> list[str]:
+    """Tick labels of speed classes in m/s (two decimals only where needed)."""
+    return [f"{c:.2f}".rstrip("0").rstrip(".") if abs(c - round(c)) > 1e-6 else f"{c:.0f}" for c in classes]
+
+
+def grouped_bars(
+    classes: Sequence[float],
+    series: dict[str, np.ndarray],
+    ylabel: str,
+    colors: Sequence[str] = (BLUE, ORANGE),
+    percent: bool = False,
+    width: float = HALF,
+) -> bytes:
+    """Bars per speed class, one bar per series side by side, x labelled with the class speeds."""
+    figure, ax = _figure(width, 3.0)
+    positions = np.arange(len(classes))
+    step = 0.8 / max(len(series), 1)
+    for i, ((name, values), color) in enumerate(zip(series.items(), colors, strict=False)):
+        offset = (i - (len(series) - 1) / 2) * step
+        ax.bar(positions + offset, values, width=step * 0.95, color=color, label=name)
+    ax.set_xticks(positions, class_labels(classes))
+    ax.set_xlabel("speed class (m/s); brake counts as class 0")
+    ax.set_ylabel(ylabel)
+    ax.grid(axis="y", color=LIGHT, linewidth=0.8)
+    ax.yaxis.set_major_formatter(PercentFormatter(1.0, decimals=0) if percent else FuncFormatter(_thousands))
+    if len(series) > 1:
+        ax.legend(frameon=False, fontsize=8)
+    return render(figure)
+
+
+def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequence[float] | None) -> bytes:
+    """TF++ class weights per class, with the paper's weights as markers when given."""
+    figure, ax = _figure(HALF, 3.0)
+    positions = np.arange(len(classes))
+    bars = ax.bar(positions, weights, color=BLUE, width=0.6, label="this manifest")
+    ax.bar_label(bars, [f"{w:.2f}" for w in weights], padding=2, fontsize=7.5, color=INK)
+    if reference is not None:
+        ax.scatter(positions, reference, marker="D", s=22, color=ORANGE, zorder=3, label="paper (TF++ data)")
+    ax.axhline(1.0, color=GREY, linewidth=0.8, linestyle=":")
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.set_ylim(
+        min(min(weights), *(reference or [1.0])) / 1.6, max(max(weights), *(reference or [1.0])) * 1.8
+    )
+    ax.set_xticks(positions, class_labels(classes))
+    ax.set_xlabel("speed class (m/s)")
+    ax.set_ylabel("weight  N / (K · n_c), log scale")
+    ax.grid(axis="y", color=LIGHT, linewidth=0.8)
+    ax.legend(frameon=False, fontsize=8)
+    return render(figure)
+
+
+def speed_heatmap(counts: np.ndarray, target_edges: np.ndarray, speed_edges: np.ndarray) -> bytes:
+    """Frames per (target speed, speed) cell on a log colour scale, with the diagonal speed = target."""
+    figure, ax = _figure(HALF, 3.6)
+    extent = (target_edges[0], target_edges[-1], speed_edges[0], speed_edges[-1])
+    masked = np.ma.masked_less_equal(counts, 0)
+    if masked.count():
+        image = ax.imshow(
+            masked, origin="lower", extent=extent, aspect="auto", cmap="viridis",
+            norm=LogNorm(vmin=1, vmax=max(float(counts.max()), 2.0)), interpolation="nearest",
+        )  # fmt: skip
+        bar = figure.colorbar(image, ax=ax, pad=0.01)
+        bar.set_label("frames", fontsize=8.5, color=INK)
+        bar.ax.tick_params(labelsize=7.5)
+        bar.ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.plot(extent[:2], extent[:2], color=RED, linewidth=1, linestyle="--", label="speed = target")
+    ax.set_xlim(extent[:2])
+    ax.set_ylim(extent[2:])
+    ax.set_xlabel("target speed (m/s)")
+    ax.set_ylabel("speed (m/s)")
+    ax.legend(frameon=False, fontsize=8, loc="upper left")
+    return render(figure)
+
+
+def timeline(table, title: str) -> bytes:
+    """A route's effective target speed and checkpoint angle over frames, with a strip of kept / dropped."""
+    figure, axes = _figure(FULL, 3.4, nrows=3, sharex=True, gridspec_kw={"height_ratios": [3, 3, 0.55]})
+    frames = table["frame"].to_numpy()
+    axes[0].step(frames, table["effective_target_speed"].to_numpy(), where="post", color=BLUE, linewidth=1.1)
+    axes[0].set_ylabel("target speed\n(m/s, 0 = brake)")
+    axes[1].plot(frames, table["checkpoint_angle"].to_numpy(), color=ORANGE, linewidth=1.1)
+    axes[1].set_ylabel("angle of\ncheckpoint 10 (°)")
+    for ax in axes[:2]:
+        ax.grid(axis="y", color=LIGHT, linewidth=0.8)
+    axes[0].set_title(title, fontsize=9.5, color=INK, loc="left")
+    colors, legend = _strip_colors(table)
+    span = (frames.min() - 0.5, frames.max() + 0.5) if frames.size else (0, 1)
+    axes[2].imshow(colors[np.newaxis], aspect="auto", extent=(*span, 0, 1), interpolation="nearest")
+    axes[2].set_yticks([])
+    axes[2].set_xlabel("frame (4 Hz)")
+    axes[2].spines["left"].set_visible(False)
+    axes[0].legend(
+        handles=legend, frameon=False, fontsize=8, ncol=len(legend), loc="lower right", bbox_to_anchor=(1.0, 1.0),
+        borderaxespad=0.1, handlelength=1.2,
+    )  # fmt: skip
+    return render(figure)
+
+
+def _strip_colors(table) -> tuple[np.ndarray, list[Patch]]:
+    """One RGB colour per frame index from the first to the last frame (absent frames white)."""
+    frames = table["frame"].to_numpy()
+    change = table["label_change"].fill_null(False).to_numpy()
+    valid = table["valid"].fill_null(False).to_numpy()
+    kept = table["kept"]
+    if kept.null_count() == len(kept):
+        parts = [("label change", BLUE, change), ("no label change", LIGHT, ~change)]
+    else:
+        kept = kept.fill_null(False).to_numpy()
+        parts = [
+            ("kept: label change", BLUE, kept & change),
+            ("kept: other (random, ...)", ORANGE, kept & ~change),
+            ("dropped", LIGHT, ~kept),
+        ]
+    parts.append(("invalid frame", RED, ~valid))
+    start = int(frames.min()) if frames.size else 0
+    length = int(frames.max()) - start + 1 if frames.size else 0
+    rgb = np.ones((length, 3))
+    present = np.zeros(length, dtype=bool)
+    present[frames - start] = True
+    for _, color, mask in parts:
+        rgb[frames[mask] - start] = to_rgb(color)
+    legend = [Patch(color=color, label=name) for name, color, mask in parts if mask.any()]
+    if not present.all():
+        legend.append(Patch(facecolor="white", edgecolor=GREY, label="not in this manifest"))
+    return rgb, legend
+
+
+def waterfall(steps: Sequence[str], rows_in: Sequence[int], dropped: Sequence[int], rows_out: int) -> bytes:
+    """Rows entering the filter, what each step drops, and what remains."""
+    labels = ["input", *steps, "kept"]
+    figure, ax = _figure(FULL, 3.2)
+    positions = np.arange(len(labels))
+    ax.bar(positions[0], rows_in[0], color=BLUE, width=0.6)
+    for i, (start, drop) in enumerate(zip(rows_in, dropped, strict=True), start=1):
+        ax.bar(i, drop, bottom=start - drop, color=RED, width=0.6)
+        ax.text(i, start, f"−{drop:,}", ha="center", va="bottom", fontsize=7.5, color=INK)
+        if i < len(steps):
+            ax.plot([i + 0.3, i + 0.7], [start - drop] * 2, color=GREY, linewidth=0.8)
+    ax.plot([0.3, 0.7], [rows_in[0]] * 2, color=GREY, linewidth=0.8)
+    ax.bar(positions[-1], rows_out, color=GREEN, width=0.6)
+    ax.text(0, rows_in[0], f"{rows_in[0]:,}", ha="center", va="bottom", fontsize=7.5, color=INK)
+    share = rows_out / rows_in[0] if rows_in[0] else 0.0
+    ax.text(
+        positions[-1],
+        rows_out,
+        f"{rows_out:,} ({share:.1%})",
+        ha="center",
+        va="bottom",
+        fontsize=7.5,
+        color=INK,
+    )
+    ax.set_xticks(positions, labels, fontsize=8)
+    ax.set_ylabel("frames")
+    ax.set_ylim(0, rows_in[0] * 1.12 if rows_in[0] else 1)
+    ax.grid(axis="y", color=LIGHT, linewidth=0.8)
+    ax.yaxis.set_major_formatter(FuncFormatter(_thousands))
+    return render(figure)
