@@ -202,8 +202,10 @@ def _evaluate(frame: pl.DataFrame, results: list[FilterResult], steps: list[Step
         ]
         if result.keep_reason is not None:
             exprs.append(_column(result.keep_reason, frame.height).cast(pl.String).alias(f"w{i}"))
-        try:
-            parts.append(frame.select(exprs))
+        try:  # with_columns broadcasts a scalar result (e.g. pl.lit(True)) to every row
+            parts.append(
+                frame.with_columns(exprs).select(f"k{i}", f"r{i}", *([f"w{i}"] if len(exprs) > 2 else []))
+            )
         except pl.exceptions.PolarsError as error:
             raise PluginError(f"filter {step.name!r} failed: {error}") from error
     evaluated = pl.concat(parts, how="horizontal") if parts else pl.DataFrame({"_rows": range(frame.height)})

@@ -1,0 +1,288 @@
+"""`datacur filter`: every option, the output files and their lineage, and every bad input."""
+
+import polars as pl
+import pytest
+from click.testing import CliRunner
+from conftest import check_manifest
+from test_filters_frames import manifest, route_rows, synthetic, write
+
+from datacur.cli import cli
+from datacur.manifest import read_manifest, read_metadata
+
+
+def run(*args: str):
+    return CliRunner().invoke(cli, ["filter", *map(str, args)])
+
+
+@pytest.fixture
+def raw(tmp_path):
+    return write(synthetic(routes=12, frames=120, seed=5), tmp_path / "raw.parquet")
+
+
+def kept(path) -> pl.DataFrame:
+    return read_manifest(path).select("route", "frame", "keep_reason")
+
+
+def test_defaults_write_beside_the_input_and_print_the_waterfall(raw):
+    result = run(raw)
+    assert result.exit_code == 0, result.output
+    out = raw.with_name("raw.filtered.parquet")
+    check_manifest(out, "--filtered")
+    for line in (
+        "rows in",
+        "- valid",
+        "- route-policy",
+        "- skip-first",
+        "- label-change",
+        "kept by label change",
+    ):
+        assert line in result.output
+    assert "kept at random" in result.output and "epoch factor" in result.output
+    assert result.output.strip().endswith(f"wrote {out}")
+    frame = read_manifest(out)
+    assert set(frame["keep_reason"]) == {"label_change", "random"}
+    assert "kept" not in frame.columns and "drop_reason" not in frame.columns
+    before, after = read_metadata(raw), read_metadata(out)
+    assert after["lineage"][:-1] == before["lineage"] and after["routes"] == before["routes"]
+    step = after["lineage"][-1]
+    assert step["command"] == "filter" and step["rows_in"] == read_manifest(raw).height
+    assert step["rows_out"] == frame.height == step["kept"]
+    assert [f["name"] for f in step["parameters"]["filters"]] == [
+        "valid",
+        "route-policy",
+        "skip-first",
+        "label-change",
+    ]
+    assert step["parameters"]["seed"] == 0
+    assert [s["rows_in"] - s["dropped"] for s in step["steps"]] == [s["rows_out"] for s in step["steps"]]
+    assert step["steps"][-1]["rows_out"] == frame.height
+    assert step["kept_label_change"] + step["kept_random"] == frame.height
+
+
+def test_output_option_and_keep_all(raw, tmp_path):
+    result = run(raw, "-o", tmp_path / "sub" / "all.parquet", "--keep-all")
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "sub" / "all.parquet"
+    check_manifest(out, "--filtered", "--keep-all")
+    frame, source = read_manifest(out), read_manifest(raw)
+    assert frame.height == source.height
+    assert frame.filter(pl.col("kept"))["drop_reason"].null_count() == frame["kept"].sum()
+    assert frame.filter(~pl.col("kept"))["keep_reason"].null_count() == (~frame["kept"]).sum()
+    assert read_metadata(out)["lineage"][-1]["parameters"]["keep_all"] is True
+    result = run(raw, "--output", tmp_path / "plain.parquet")
+    assert result.exit_code == 0
+    assert read_manifest(tmp_path / "plain.parquet").height == frame["kept"].sum()
+
+
+def test_keep_random_and_seed(raw, tmp_path):
+    assert run(raw, "-o", tmp_path / "none.parquet", "--keep-random", "0").exit_code == 0
+    assert set(kept(tmp_path / "none.parquet")["keep_reason"]) == {"label_change"}
+    assert run(raw, "-o", tmp_path / "s0.parquet", "--keep-random", "0.5").exit_code == 0
+    assert run(raw, "-o", tmp_path / "s1.parquet", "--keep-random", "0.5", "--seed", "1").exit_code == 0
+    assert run(raw, "-o", tmp_path / "s1b.parquet", "--keep-random", "0.5", "--seed", "1").exit_code == 0
+    assert not kept(tmp_path / "s0.parquet").equals(kept(tmp_path / "s1.parquet"))
+    assert kept(tmp_path / "s1.parquet").equals(kept(tmp_path / "s1b.parquet"))
+    assert read_metadata(tmp_path / "s1.parquet")["lineage"][-1]["parameters"]["seed"] == 1
+
+
+def test_thresholds(raw, tmp_path):
+    counts = {}
+    for name, args in {
+        "default": [],
+        "speed": ["--speed-threshold", "100"],
+        "angle": ["--angle-threshold", "100"],
+        "both": ["--speed-threshold", "100", "--angle-threshold", "100"],
+    }.items():
+        result = run(raw, "-o", tmp_path / f"{name}.parquet", "--keep-random", "0", *args)
+        assert result.exit_code == 0, result.output
+        counts[name] = kept(tmp_path / f"{name}.parquet").height
+    assert counts["both"] < counts["speed"] < counts["default"]
+    assert counts["both"] < counts["angle"] < counts["default"]
+    params = read_metadata(tmp_path / "both.parquet")["lineage"][-1]["parameters"]["filters"][3]["params"]
+    assert params["speed_threshold"] == params["angle_threshold"] == 100.0
+
+
+def test_skip_first_and_route_policy(raw, tmp_path):
+    assert (
+        run(
+            raw,
+            "-o",
+            tmp_path / "a.parquet",
+            "--skip-first",
+            "0",
+            "--route-policy",
+            "all",
+            "--keep-random",
+            "1",
+        ).exit_code
+        == 0
+    )
+    frame = read_manifest(tmp_path / "a.parquet")
+    assert frame["frame"].min() == 0 and frame.height == read_manifest(raw)["valid"].sum()
+    assert (
+        run(raw, "-o", tmp_path / "b.parquet", "--skip-first", "50", "--route-policy", "perfect").exit_code
+        == 0
+    )
+    frame = read_manifest(tmp_path / "b.parquet")
+    assert frame["frame"].min() >= 50 and set(frame["route_status"]) == {"Perfect"}
+    assert run(raw, "-o", tmp_path / "c.parquet", "--route-policy", "completed").exit_code == 0
+    assert read_manifest(tmp_path / "c.parquet")["route_completion"].min() == 100.0
+
+
+def test_filter_chain_is_exactly_the_given_filters(raw, tmp_path):
+    out = tmp_path / "chain.parquet"
+    result = run(
+        raw, "-o", out, "--filter", "towns:exclude=Town13", "--filter", "stride:step=4,offset=1", "--keep-all"
+    )
+    assert result.exit_code == 0, result.output
+    assert "- towns" in result.output and "- stride" in result.output and "- valid" not in result.output
+    frame = read_manifest(out).filter("kept")
+    assert set(frame["town"]) == {"Town12"} and set(frame["frame"] % 4) == {1}
+    assert set(frame["keep_reason"]) == {"passed"}
+    dropped = read_manifest(out).filter(~pl.col("kept"))
+    assert set(dropped["drop_reason"]) == {"towns", "stride"}
+    filters = read_metadata(out)["lineage"][-1]["parameters"]["filters"]
+    assert filters == [
+        {"name": "towns", "params": {"include": [], "exclude": ["Town13"]}},
+        {"name": "stride", "params": {"step": 4, "offset": 1}},
+    ]
+
+
+def test_recipe_options_apply_to_the_matching_filter_of_a_chain(raw, tmp_path):
+    out = tmp_path / "chain.parquet"
+    result = run(
+        raw,
+        "-o",
+        out,
+        "--filter",
+        "valid",
+        "--filter",
+        "label-change",
+        "--keep-random",
+        "0",
+        "--angle-threshold",
+        "2",
+    )
+    assert result.exit_code == 0, result.output
+    params = read_metadata(out)["lineage"][-1]["parameters"]["filters"][1]["params"]
+    assert (
+        params["keep_random"] == 0.0 and params["angle_threshold"] == 2.0 and params["speed_threshold"] == 0.1
+    )
+    assert set(kept(out)["keep_reason"]) == {"label_change"}
+    result = run(
+        raw,
+        "-o",
+        out,
+        "--filter",
+        "skip-first",
+        "--skip-first",
+        "30",
+        "--filter",
+        "route-policy",
+        "--route-policy",
+        "all",
+    )
+    assert result.exit_code == 0, result.output
+    filters = read_metadata(out)["lineage"][-1]["parameters"]["filters"]
+    assert filters == [
+        {"name": "skip-first", "params": {"frames": 30}},
+        {"name": "route-policy", "params": {"policy": "all"}},
+    ]
+
+
+def test_list_filters():
+    result = CliRunner().invoke(cli, ["filter", "--list-filters"])
+    assert result.exit_code == 0
+    for name in (
+        "valid",
+        "route-policy",
+        "skip-first",
+        "label-change",
+        "towns",
+        "scenarios",
+        "repetitions",
+        "stride",
+    ):
+        assert f"{name}: " in result.output
+    assert "keep_random (float, default 0.14)" in result.output
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--keep-random", "1.5"], "'1.5' is not a number between 0.0 and 1.0"),
+        (["--keep-random", "nan"], "--keep-random"),
+        (["--speed-threshold", "-1"], "--speed-threshold"),
+        (["--angle-threshold", "abc"], "'abc' is not a number"),
+        (["--seed", "-1"], "--seed"),
+        (["--seed", "x"], "--seed"),
+        (["--skip-first", "-2"], "--skip-first"),
+        (["--route-policy", "best"], "--route-policy"),
+        (["--filter", "lable-change"], "Did you mean 'label-change'?"),
+        (["--filter", "nothing"], "Known filters: label-change, repetitions, route-policy"),
+        (["--filter", "label-change:speed=1"], "has no parameter 'speed'"),
+        (["--filter", "label-change:keep_random=2"], "above the maximum"),
+        (["--filter", "label-change:angle_threshold=abc"], "expected a number"),
+        (["--filter", "towns"], "needs include= or exclude="),
+        (["--filter", "towns:Town13"], "expected key=value"),
+        (["--filter", "valid", "--skip-first", "5"], "no skip-first filter"),
+        (["--filter", "label-change:keep_random=0.2", "--keep-random", "0.3"], "both set keep_random"),
+    ],
+)
+def test_bad_options_are_usage_errors(raw, args, message):
+    result = run(raw, *args)
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+    assert "Traceback" not in result.output
+    assert not raw.with_name("raw.filtered.parquet").exists()
+
+
+def test_missing_input_is_a_usage_error(tmp_path):
+    result = run(tmp_path / "nope.parquet")
+    assert result.exit_code == 2 and "does not exist" in result.output
+
+
+def test_missing_columns_exit_1_naming_them(tmp_path):
+    path = write(
+        manifest(route_rows(frames=12)).drop("num_infractions", "infractions_min_speed_infractions"),
+        tmp_path / "m.parquet",
+    )
+    result = run(path)
+    assert result.exit_code == 1
+    assert result.output.strip() == (
+        "error: filter 'route-policy' needs column(s) num_infractions, infractions_min_speed_infractions, "
+        "which the manifest lacks"
+    )
+    assert not (tmp_path / "m.filtered.parquet").exists()
+    assert run(path, "--route-policy", "perfect").exit_code == 0
+
+
+def test_not_a_manifest_exit_1(tmp_path):
+    path = tmp_path / "x.parquet"
+    pl.DataFrame({"a": [1]}).write_parquet(path)
+    result = run(path)
+    assert (
+        result.exit_code == 1 and result.output.startswith("error: ") and "datacur metadata" in result.output
+    )
+    assert len(result.output.strip().splitlines()) == 1
+
+
+def test_failed_run_leaves_an_existing_output_untouched(raw, tmp_path):
+    out = tmp_path / "out.parquet"
+    out.write_bytes(b"previous")
+    bad = write(manifest(route_rows(frames=3)).drop("checkpoints"), tmp_path / "bad.parquet")
+    assert run(bad, "-o", out).exit_code == 1
+    assert out.read_bytes() == b"previous"
+
+
+def test_on_a_synthesized_dataset(make_dataset, tmp_path):
+    from datacur.indexing import index_dataset
+
+    root = make_dataset(routes=6, seed=2, faults=True)
+    index_dataset([root], tmp_path / "raw.parquet", workers=1)
+    result = run(tmp_path / "raw.parquet", "--keep-all")
+    assert result.exit_code == 0, result.output
+    check_manifest(tmp_path / "raw.filtered.parquet", "--filtered", "--keep-all")
+    frame = read_manifest(tmp_path / "raw.filtered.parquet")
+    assert frame.filter(~pl.col("valid"))["kept"].sum() == 0
+    assert frame.filter(pl.col("frame") < 10)["kept"].sum() == 0

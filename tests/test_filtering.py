@@ -1,0 +1,481 @@
+"""The filter chain: spec parsing, typed parameters, the default recipe, drop / keep reasons, the
+report, third-party plugins, and properties (order, subsets, seeds, monotonic thresholds)."""
+
+import json
+import math
+import sys
+
+import numpy as np
+import polars as pl
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_filters_frames import ROUTE, manifest, route_rows, synthetic
+
+from datacur import plugins
+from datacur.errors import ManifestError, PluginError
+from datacur.filtering import (
+    OUTPUT_COLUMNS,
+    Step,
+    build_chain,
+    default_filters,
+    filter_manifest,
+    format_waterfall,
+)
+from datacur.filters.base import Filter, FilterResult, Param, parse_filter_spec, parse_params
+from datacur.filters.label_change import label_change_mask
+from datacur.plugins import FILTERS, load_plugin
+
+# --- specs and parameters ------------------------------------------------------------------------
+
+
+def test_parse_filter_spec():
+    assert parse_filter_spec("valid") == ("valid", {})
+    assert parse_filter_spec("label-change:") == ("label-change", {})
+    assert parse_filter_spec("label-change:keep-random=0.2,angle_threshold=1") == (
+        "label-change",
+        {"keep_random": "0.2", "angle_threshold": "1"},
+    )
+    assert parse_filter_spec("towns:include=Town12,Town13,exclude=Town01") == (
+        "towns",
+        {"include": ["Town12", "Town13"], "exclude": "Town01"},
+    )
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        (":a=1", "expected NAME"),
+        ("x:a=1,a=2", "given twice"),
+        ("x:a", "expected key=value"),
+        ("x:=1", "empty parameter name"),
+        ("x:a=1,,b=2", "expected key=value"),
+    ],
+)
+def test_bad_specs(spec, message):
+    with pytest.raises(PluginError, match=message):
+        parse_filter_spec(spec)
+
+
+PARAMS = (
+    Param("f", "float", 0.5, minimum=0.0, maximum=1.0),
+    Param("i", "int", 3, minimum=1),
+    Param("b", "bool", True),
+    Param("s", "str", "a", choices=("a", "b")),
+    Param("names", "list[str]", ()),
+    Param("numbers", "list[int]", ()),
+)
+
+
+def test_parse_params_types_and_defaults():
+    assert parse_params(PARAMS, {}, "t") == {
+        "f": 0.5,
+        "i": 3,
+        "b": True,
+        "s": "a",
+        "names": [],
+        "numbers": [],
+    }
+    got = parse_params(
+        PARAMS, {"f": "1", "i": "7", "b": "off", "s": "b", "names": "x,y", "numbers": ["1", "2"]}, "t"
+    )
+    assert got == {"f": 1.0, "i": 7, "b": False, "s": "b", "names": ["x", "y"], "numbers": [1, 2]}
+    assert parse_params(PARAMS, {"f": 0, "b": False, "numbers": [4]}, "t")["f"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("raw", "message"),
+    [
+        ({"g": "1"}, r"filter 't' has no parameter 'g' \(parameters: f, i, b, s, names, numbers\)"),
+        ({"f": "abc"}, "expected a number"),
+        ({"f": "nan"}, "expected a number"),
+        ({"f": "1.5"}, "above the maximum"),
+        ({"f": "-0.1"}, "below the minimum"),
+        ({"f": True}, "expected a number"),
+        ({"i": "1.5"}, "expected an integer"),
+        ({"i": "0"}, "below the minimum"),
+        ({"b": "maybe"}, "expected true or false"),
+        ({"s": "c"}, "not one of a, b"),
+        ({"f": ["1", "2"]}, "expected one value"),
+        ({"names": "x,,y"}, "empty list item"),
+        ({"numbers": "1,x"}, "expected an integer"),
+    ],
+)
+def test_bad_parameters(raw, message):
+    with pytest.raises(PluginError, match=message):
+        parse_params(PARAMS, raw, "t")
+
+
+def test_default_chain_is_the_papers_recipe():
+    steps = build_chain()
+    assert [(s.name, s.params) for s in steps] == [
+        ("valid", {}),
+        ("route-policy", {"policy": "tfpp"}),
+        ("skip-first", {"frames": 10}),
+        (
+            "label-change",
+            {
+                "speed_threshold": 0.1,
+                "angle_threshold": 0.5,
+                "checkpoints": 10,
+                "brake_as_zero": True,
+                "keep_random": 0.14,
+            },
+        ),
+    ]
+    assert build_chain(default_filters()) == steps
+
+
+def test_recipe_defaults_are_the_filters_own_defaults():
+    label = {p.name: p.default for p in load_plugin(FILTERS, "label-change").params}
+    assert default_filters()[3][1] == {
+        k: label[k] for k in ("speed_threshold", "angle_threshold", "keep_random")
+    }
+    assert default_filters()[2][1]["frames"] == load_plugin(FILTERS, "skip-first").params[0].default
+
+
+def test_build_chain_entries():
+    steps = build_chain(["towns:exclude=Town13", ("stride", {"step": 4}), ("valid", None)])
+    assert [(s.name, s.params) for s in steps] == [
+        ("towns", {"include": [], "exclude": ["Town13"]}),
+        ("stride", {"step": 4, "offset": 0}),
+        ("valid", {}),
+    ]
+    assert build_chain(steps) == steps
+    with pytest.raises(PluginError, match="Did you mean 'label-change'"):
+        build_chain(["lable-change"])
+    with pytest.raises(PluginError, match="Known filters: label-change, repetitions"):
+        build_chain(["nothing"])
+    with pytest.raises(PluginError, match="bad filter"):
+        build_chain([42])
+
+
+# --- the chain on hand-built routes --------------------------------------------------------------
+
+
+def recipe_frame() -> pl.DataFrame:
+    good = route_rows(
+        frames=14,
+        valid={5: False},
+        target_speed={10: 8.0, 11: 8.0, 12: 8.0, 13: 2.0},
+    )
+    return manifest(
+        good,
+        route_rows("Accident/FAILED_Town12_Rep0_x", frames=3),
+        route_rows(
+            "Accident/Town12_Rep0_collided",
+            frames=12,
+            route_status="Completed",
+            route_score=50.0,
+            num_infractions=1,
+        ),
+    )
+
+
+def test_recipe_golden():
+    frame = recipe_frame()
+    out, report = filter_manifest(
+        frame, [*default_filters(keep_random=0.0)[:3], default_filters(keep_random=0.0)[3]]
+    )
+    # Frame 10 compares with frame 9 (dropped by skip-first): 5 -> 8 m/s, a label change; 11, 12
+    # repeat 8 m/s; 13 drops to 2 m/s.
+    assert out.select("route", "frame", "keep_reason").rows() == [
+        (ROUTE, 10, "label_change"),
+        (ROUTE, 13, "label_change"),
+    ]
+    assert out.columns == [*frame.columns, "keep_reason"]
+    assert [(s.name, s.rows_in, s.dropped, s.reasons) for s in report.steps] == [
+        ("valid", 29, 1, {"invalid": 1}),
+        ("route-policy", 28, 15, {"infractions": 12, "failed_folder": 3}),
+        ("skip-first", 13, 9, {"skip_window": 9}),
+        ("label-change", 4, 2, {"redundant": 2}),
+    ]
+    assert (report.rows_in, report.rows_out, report.baseline_rows) == (29, 2, 4)
+    assert (report.kept_label_change, report.kept_random) == (2, 0)
+    assert report.fraction == 2 / 29 and report.epoch_factor == 2.0
+    assert json.loads(json.dumps(report.to_dict()))["steps"][1]["rows_out"] == 13
+
+
+def test_keep_all_has_every_row_and_the_first_dropping_filter():
+    frame = recipe_frame()
+    out, report = filter_manifest(frame, default_filters(keep_random=0.0), keep_all=True)
+    assert out.height == frame.height and out.columns == [
+        *frame.columns,
+        "kept",
+        "keep_reason",
+        "drop_reason",
+        "drop_rule",
+    ]
+    assert out.select("route", "frame").equals(frame.select("route", "frame"))
+    good = out.filter(pl.col("route") == ROUTE)
+    assert good["drop_reason"].to_list() == ["skip-first"] * 5 + ["valid"] + ["skip-first"] * 4 + [
+        None,
+        "label-change",
+        "label-change",
+        None,
+    ]
+    assert good["kept"].to_list() == [r is None for r in good["drop_reason"]]
+    assert good["keep_reason"].to_list()[10:] == ["label_change", None, None, "label_change"]
+    assert set(out.filter(pl.col("route").str.contains("FAILED"))["drop_rule"]) == {"failed_folder"}
+    assert out["kept"].sum() == report.rows_out
+
+
+def test_random_retention_in_the_recipe():
+    frame = manifest(route_rows(frames=400))
+    out, report = filter_manifest(frame, seed=3)
+    assert report.kept_label_change == 0 and report.kept_random == out.height
+    assert abs(out.height - 0.14 * 390) < 4 * math.sqrt(390 * 0.14 * 0.86)
+    assert set(out["keep_reason"]) == {"random"}
+    again, _ = filter_manifest(frame, seed=3)
+    assert again.equals(out)
+
+
+def test_keep_reason_is_passed_without_a_reason_giving_filter():
+    out, report = filter_manifest(manifest(route_rows(frames=4)), ["stride"])
+    assert out["keep_reason"].to_list() == ["passed", "passed"]
+    assert report.keep_reasons == {"passed": 2} and report.epoch_factor == 2.0
+
+
+def test_scalar_results_are_broadcast():
+    frame = manifest(route_rows(frames=3))
+    out, report = filter_manifest(frame, ["route-policy:policy=all"])
+    assert out.height == 3 and report.steps[0].dropped == 0
+    nothing = Filter("nothing", "drops all", lambda f, p, s: FilterResult(keep=pl.lit(False), reason="no"))
+    out, report = filter_manifest(frame, [Step("nothing", nothing, {})], keep_all=True)
+    assert out["drop_rule"].to_list() == ["no"] * 3 and report.rows_out == 0
+
+
+def test_empty_chain_keeps_everything():
+    frame = manifest(route_rows(frames=3))
+    out, report = filter_manifest(frame, [])
+    assert out.height == 3 and report.steps == [] and report.fraction == 1.0
+
+
+def test_empty_manifest():
+    out, report = filter_manifest(manifest(route_rows(frames=0)))
+    assert out.height == 0 and report.fraction is None and report.epoch_factor is None
+    assert "rows in" in format_waterfall(report)
+
+
+def test_refiltering_replaces_the_output_columns():
+    frame = manifest(route_rows(frames=20))
+    first, _ = filter_manifest(frame, keep_all=True)
+    second, report = filter_manifest(first, ["valid"], keep_all=True)
+    assert second.columns == first.columns and second["kept"].all() and report.rows_out == 20
+    plain, _ = filter_manifest(first, ["valid"])
+    assert plain.columns == [*frame.columns, "keep_reason"]
+
+
+def test_missing_columns_are_checked_before_any_filter_runs():
+    frame = manifest(route_rows(frames=3)).drop("checkpoints", "route_score")
+    with pytest.raises(ManifestError, match="filter 'route-policy' needs column\\(s\\) route_score"):
+        filter_manifest(frame)
+    with pytest.raises(ManifestError, match="filter 'label-change' needs column\\(s\\) checkpoints"):
+        filter_manifest(frame, ["valid", "label-change"])
+    out, _ = filter_manifest(frame, ["valid", "skip-first"])  # these need neither column
+    assert out.height == 0
+
+
+def test_format_waterfall_lists_every_step():
+    _, report = filter_manifest(recipe_frame(), seed=0)
+    text = format_waterfall(report)
+    for word in (
+        "rows in",
+        "valid",
+        "route-policy",
+        "skip-first",
+        "label-change",
+        "rows out",
+        "epoch factor",
+    ):
+        assert word in text
+    assert "kept by label change" in text
+    assert "failed_folder 3" in text
+
+
+def test_output_columns_constant():
+    assert set(OUTPUT_COLUMNS) == {"kept", "keep_reason", "drop_reason", "drop_rule"}
+
+
+# --- third-party filters -------------------------------------------------------------------------
+
+PLUGIN_SOURCE = """
+import numpy as np
+import polars as pl
+from datacur.filters.base import Filter, FilterResult, Param
+
+
+def apply(frame, params, seed):
+    even = (frame["frame"].to_numpy() % params["every"]) == 0
+    return FilterResult(keep=even, reason=pl.Series(["odd"] * frame.height), keep_reason="even")
+
+
+FILTER = Filter(
+    name="every-nth",
+    description="keep frames whose index is a multiple of `every`",
+    apply=apply,
+    params=(Param("every", "int", 2, minimum=1),),
+    columns=("frame",),
+)
+"""
+
+
+@pytest.fixture
+def third_party(tmp_path, monkeypatch):
+    """A plugin package on sys.path registered by its own dist-info, like a pip-installed one."""
+    (tmp_path / "thirdparty_every_nth.py").write_text(PLUGIN_SOURCE)
+    info = tmp_path / "thirdparty_every_nth-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: thirdparty-every-nth\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[datacur.filters]\nevery-nth = thirdparty_every_nth:FILTER\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    plugins._entry_points.cache_clear()
+    yield "every-nth"
+    plugins._entry_points.cache_clear()
+    sys.modules.pop("thirdparty_every_nth", None)
+
+
+def test_a_third_party_filter_plugs_in_by_entry_point(third_party):
+    assert third_party in plugins.plugin_names(FILTERS)
+    out, report = filter_manifest(
+        manifest(route_rows(frames=7)), ["valid", "every-nth:every=3"], keep_all=True
+    )
+    assert out.filter("kept")["frame"].to_list() == [0, 3, 6]
+    assert set(out.filter("kept")["keep_reason"]) == {"even"}
+    assert set(out.filter(~pl.col("kept"))["drop_rule"]) == {"odd"}
+    assert report.steps[1].reasons == {"odd": 4}
+    with pytest.raises(PluginError, match="has no parameter 'step'"):
+        build_chain(["every-nth:step=3"])
+
+
+def test_a_filter_object_runs_as_a_step_and_bad_results_are_plugin_errors():
+    short = Filter(
+        "short", "returns too few rows", lambda f, p, s: FilterResult(keep=np.ones(1, bool), reason="x")
+    )
+    with pytest.raises(PluginError, match="1 values for 3 rows"):
+        filter_manifest(manifest(route_rows(frames=3)), [Step("short", short, {})])
+    broken = Filter(
+        "broken", "reads a missing column", lambda f, p, s: FilterResult(keep=pl.col("nope"), reason="x")
+    )
+    with pytest.raises(PluginError, match="filter 'broken' failed"):
+        filter_manifest(manifest(route_rows(frames=3)), [Step("broken", broken, {})])
+
+
+# --- properties ----------------------------------------------------------------------------------
+
+
+def decisions(frame: pl.DataFrame, **options) -> dict:
+    out, _ = filter_manifest(frame, keep_all=True, **options)
+    keys = zip(out["route"], out["frame"], strict=True)
+    values = zip(out["kept"], out["keep_reason"], out["drop_reason"], strict=True)
+    return dict(zip(keys, values, strict=True))
+
+
+datasets = st.builds(
+    synthetic, routes=st.integers(1, 6), frames=st.integers(5, 60), seed=st.integers(0, 10_000)
+)
+
+
+@settings(max_examples=25, deadline=None)
+@given(frame=datasets, seed=st.integers(0, 2**64 - 1), shuffle=st.randoms(use_true_random=False))
+def test_decisions_do_not_depend_on_row_order(frame, seed, shuffle):
+    order = list(range(frame.height))
+    shuffle.shuffle(order)
+    assert decisions(frame[order], seed=seed) == decisions(frame, seed=seed)
+
+
+@settings(max_examples=25, deadline=None)
+@given(frame=datasets, seed=st.integers(0, 1000), data=st.data())
+def test_decisions_do_not_depend_on_the_other_routes(frame, seed, data):
+    routes = frame["route"].unique().sort().to_list()
+    subset = data.draw(st.lists(st.sampled_from(routes), min_size=1, unique=True))
+    whole = decisions(frame, seed=seed)
+    part = decisions(frame.filter(pl.col("route").is_in(subset)), seed=seed)
+    assert part == {key: value for key, value in whole.items() if key[0] in subset}
+
+
+def test_two_seeds_differ_only_in_the_random_picks():
+    frame = synthetic(routes=8, frames=150, seed=1)
+    a, b = decisions(frame, seed=0), decisions(frame, seed=1)
+    assert a == decisions(frame, seed=0)
+    assert a != b
+    changed = [key for key in a if a[key] != b[key]]
+    assert all(a[k][1] != "label_change" and b[k][1] != "label_change" for k in changed)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    frame=datasets,
+    speeds=st.lists(st.floats(0.0, 5.0), min_size=2, max_size=2),
+    angles=st.lists(st.floats(0.0, 10.0), min_size=2, max_size=2),
+)
+def test_higher_thresholds_never_keep_more_label_changes(frame, speeds, angles):
+    low = label_change_mask(frame, speed_threshold=min(speeds), angle_threshold=min(angles))
+    high = label_change_mask(frame, speed_threshold=max(speeds), angle_threshold=max(angles))
+    assert not (high & ~low).any()
+
+
+def reference_label_changes(frame: pl.DataFrame, speed=0.1, angle=0.5, points=10) -> set:
+    """The rules of curation-rules.md, row by row in plain Python (slow; for comparison)."""
+    rows = {(r["route"], r["frame"]): r for r in frame.iter_rows(named=True)}
+
+    def label(row):
+        ts = None if row["brake"] is None else 0.0 if row["brake"] else row["target_speed"]
+        pts = row["checkpoints"] or []
+        pts = (list(pts[:points]) + [pts[-1]] * points)[:points] if pts else None
+        angles = [math.degrees(math.atan2(y, x)) for x, y in pts] if pts else None
+        return ts, angles
+
+    result = set()
+    for key, row in rows.items():
+        if not row["valid"]:
+            continue
+        before = rows.get((key[0], key[1] - 1))
+        if before is None or not before["valid"]:
+            result.add(key)
+            continue
+        (ts, a), (ts0, a0) = label(row), label(before)
+        if ts is None or ts0 is None or a is None or a0 is None or abs(ts - ts0) > speed:
+            result.add(key)
+            continue
+        turn = max(abs((d + 180.0) % 360.0 - 180.0) for d in (x - y for x, y in zip(a, a0, strict=True)))
+        if turn > angle:
+            result.add(key)
+    return result
+
+
+@settings(max_examples=15, deadline=None)
+@given(frame=datasets)
+def test_vectorised_rule_matches_a_plain_python_reference(frame):
+    mask = label_change_mask(frame)
+    got = set(zip(frame.filter(mask)["route"], frame.filter(mask)["frame"], strict=True))
+    assert got == reference_label_changes(frame)
+
+
+# --- a real indexed dataset ----------------------------------------------------------------------
+
+
+def test_on_an_indexed_pdm_lite_dataset(tmp_path):
+    from pdm_routes import results, write_route
+
+    from datacur.indexing import index_dataset
+    from datacur.manifest import read_manifest
+
+    root = tmp_path / "data"
+    write_route(root, "Accident/Town12_Rep0_1_route0_01_01_00_00_00", frames=14, results=results())
+    write_route(root, "Accident/FAILED_Town12_Rep0_2_route1_01_01_00_00_00", frames=3, results=results())
+    write_route(root, "Accident/Town13_Rep0_3_route2_01_01_00_00_00", frames=12)  # no results.json.gz
+    write_route(
+        root,
+        "Accident/Town12_Rep1_4_route3_01_01_00_00_00",
+        frames=12,
+        results=results("Completed", 40.0, red_light=1),
+    )
+    index_dataset([root], tmp_path / "raw.parquet", workers=1)
+    frame = read_manifest(tmp_path / "raw.parquet")
+    out, report = filter_manifest(frame, default_filters(keep_random=1.0))
+    # The sample frame's labels repeat on every frame: frames 10-13 of the good route are kept at random.
+    assert out.select("frame", "keep_reason").rows() == [(f, "random") for f in (10, 11, 12, 13)]
+    assert report.steps[1].reasons == {"no_results": 12, "infractions": 12, "failed_folder": 3}
+    out, report = filter_manifest(frame, [*default_filters(keep_random=0.0), "towns:exclude=Town12"])
+    assert out.height == 0 and report.steps[1].dropped == 27
