@@ -22,7 +22,8 @@ import pyarrow.parquet as pq
 from datacur.errors import ManifestError, ScanError
 from datacur.manifest import ManifestWriter, lineage_step, new_metadata, read_metadata
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
-from datacur.scanners import RouteScan, Scanner
+from datacur.scanners import Scanner
+from datacur.scanners.worker import scan_task
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -59,22 +60,6 @@ def detect_format(root: Path) -> str:
         f"{root}: no known dataset layout found (looked for: {', '.join(plugin_names(SCANNERS))}); "
         "check the path, or force a format with --format"
     )
-
-
-def _scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, RouteScan | None, dict]:
-    """Worker: fingerprint one route; read it unless the fingerprint matches the previous manifest's."""
-    scanner, root, route_dir, old_fingerprint = task
-    try:
-        fingerprint = scanner.fingerprint(Path(route_dir))
-        if old_fingerprint is not None and fingerprint == old_fingerprint:
-            return "reused", None, {"fingerprint": fingerprint}
-        scan = scanner.scan_route(Path(root), Path(route_dir))
-    except Exception as error:  # a route that cannot be read at all is recorded, never fatal
-        route = Path(route_dir).relative_to(root).as_posix()
-        info = {"route": route, "root": root, "frames": 0, "error": f"route could not be read: {error}"}
-        return "failed", None, info
-    scan.info["fingerprint"] = fingerprint
-    return "scanned", scan, scan.info
 
 
 def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Schema) -> dict | None:
@@ -203,11 +188,11 @@ def _count(summary: IndexSummary, info: dict) -> None:
 
 
 def _run(jobs: list, workers: int):
-    """Results of `_scan_task` over `jobs`, in order; in this process when workers == 1."""
+    """Results of `scan_task` over `jobs`, in order; in this process when workers == 1."""
     if workers == 1:
-        yield from map(_scan_task, jobs)
+        yield from map(scan_task, jobs)
         return
     # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
     context = multiprocessing.get_context("spawn")
     with context.Pool(workers) as pool:
-        yield from pool.imap(_scan_task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+        yield from pool.imap(scan_task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))

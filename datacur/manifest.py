@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 
 from datacur import __version__
 from datacur.errors import ManifestError, OutputError
+from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exported)
 
 SCHEMA_VERSION = 1
 METADATA_KEY = b"datacur"
@@ -41,30 +42,6 @@ REQUIRED_COLUMNS = (
     "route_status",
     "route_score",
 )
-
-POINT = pa.list_(pa.float64(), 2)  # one [x, y] point
-POINTS = pa.list_(POINT)  # a list of [x, y] points
-
-
-def base_fields() -> list[pa.Field]:
-    """Arrow fields of the required columns, plus `error_kind` and `root` that every scanner fills."""
-    return [
-        pa.field("root", pa.string()),
-        pa.field("route", pa.string()),
-        pa.field("scenario", pa.string()),
-        pa.field("town", pa.string()),
-        pa.field("repetition", pa.int32()),
-        pa.field("frame", pa.int32()),
-        pa.field("valid", pa.bool_()),
-        pa.field("error", pa.string()),
-        pa.field("error_kind", pa.string()),
-        pa.field("speed", pa.float64()),
-        pa.field("target_speed", pa.float64()),
-        pa.field("brake", pa.bool_()),
-        pa.field("checkpoints", POINTS),
-        pa.field("route_status", pa.string()),
-        pa.field("route_score", pa.float64()),
-    ]
 
 
 def new_metadata(fmt: str, roots: Sequence[str], fps: float, routes: list[dict], lineage: list[dict]) -> dict:

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from datacur.manifest import POINTS, base_fields
 from datacur.scanners import RouteScan
 from datacur.scanners.columns import build_table
 from datacur.scanners.reading import FrameFileError, read_gzip_json
 from datacur.scanners.walk import DETECT_DEPTH, find_folders, list_frames
+from datacur.schema import POINTS, base_fields
 
 CLIP_NAME = re.compile(
     r"^(?P<scenario>.+)_(?P<town>Town\d+(?:HD)?)_Route(?P<route_id>\d+)_Weather(?P<weather>\d+)$"

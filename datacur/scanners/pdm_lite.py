@@ -13,7 +13,6 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from datacur.manifest import POINTS
 from datacur.scanners import RouteScan
 from datacur.scanners.columns import build_table
 from datacur.scanners.pdm_lite_schema import (
@@ -24,6 +23,7 @@ from datacur.scanners.pdm_lite_schema import (
 )
 from datacur.scanners.reading import FrameFileError, read_gzip_json
 from datacur.scanners.walk import DETECT_DEPTH, find_folders, list_frames
+from datacur.schema import POINTS
 
 ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
 LABEL_KEYS = ("speed", "target_speed", "brake", "route")

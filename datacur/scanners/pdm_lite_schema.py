@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-from datacur.manifest import POINT, base_fields
+from datacur.schema import POINT, base_fields
 
 #: Keys of results.json.gz `infractions`; each becomes an `infractions_<key>` count column.
 INFRACTION_KINDS = (

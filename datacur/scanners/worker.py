@@ -1,0 +1,24 @@
+"""The task a worker process runs for one route. Imports only what scanners need (no polars), so that
+spawned workers start fast."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from datacur.scanners import RouteScan, Scanner
+
+
+def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, RouteScan | None, dict]:
+    """Worker: fingerprint one route; read it unless the fingerprint matches the previous manifest's."""
+    scanner, root, route_dir, old_fingerprint = task
+    try:
+        fingerprint = scanner.fingerprint(Path(route_dir))
+        if old_fingerprint is not None and fingerprint == old_fingerprint:
+            return "reused", None, {"fingerprint": fingerprint}
+        scan = scanner.scan_route(Path(root), Path(route_dir))
+    except Exception as error:  # a route that cannot be read at all is recorded, never fatal
+        route = Path(route_dir).relative_to(root).as_posix()
+        info = {"route": route, "root": root, "frames": 0, "error": f"route could not be read: {error}"}
+        return "failed", None, info
+    scan.info["fingerprint"] = fingerprint
+    return "scanned", scan, scan.info

@@ -1,0 +1,30 @@
+"""Arrow types of the manifest's required columns. Only pyarrow: scanners run in worker processes
+that should start fast, without polars."""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+POINT = pa.list_(pa.float64(), 2)  # one [x, y] point
+POINTS = pa.list_(POINT)  # a list of [x, y] points
+
+
+def base_fields() -> list[pa.Field]:
+    """Arrow fields of the required columns, plus `error_kind` and `root` that every scanner fills."""
+    return [
+        pa.field("root", pa.string()),
+        pa.field("route", pa.string()),
+        pa.field("scenario", pa.string()),
+        pa.field("town", pa.string()),
+        pa.field("repetition", pa.int32()),
+        pa.field("frame", pa.int32()),
+        pa.field("valid", pa.bool_()),
+        pa.field("error", pa.string()),
+        pa.field("error_kind", pa.string()),
+        pa.field("speed", pa.float64()),
+        pa.field("target_speed", pa.float64()),
+        pa.field("brake", pa.bool_()),
+        pa.field("checkpoints", POINTS),
+        pa.field("route_status", pa.string()),
+        pa.field("route_score", pa.float64()),
+    ]
