@@ -269,7 +269,7 @@ def pose(road: Road, motion: Drive, route_end: float, wobble: tuple[np.ndarray, 
         to_ego(sample(road, road.x, targets[i]), sample(road, road.y, targets[i]), ex, ey, theta)
         for i in (nxt, nxt2)
     ]
-    changed = np.abs(sample(road, road.shift, s + 12.0)) + np.abs(shift) > 0.05
+    changed = (np.abs(np.where(beyond, 0.0, wshift)).max(axis=1) > 0.01) | (np.abs(shift) > 0.01)
     return Pose(
         x=ex,
         y=ey,

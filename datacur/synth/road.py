@@ -236,8 +236,8 @@ def build_road(
     if bypass is not None and len(bypass):
         grid = np.arange(len(x)) * DS
         centre = bypass[0]
-        ramp_in = np.clip((grid - (centre - 6.0)) / 10.0, 0, 1)
-        ramp_out = np.clip(((centre + 30.0) - grid) / 10.0, 0, 1)
+        ramp_in = np.clip((grid - (centre - 7.0)) / 15.0, 0, 1)
+        ramp_out = np.clip(((centre + 40.0) - grid) / 15.0, 0, 1)
         profile = np.minimum(ramp_in, ramp_out)
         shift = -3.3 * (0.5 - 0.5 * np.cos(np.pi * profile))  # to the left
         cap = np.where(profile > 0, np.minimum(cap, rng.uniform(4.5, 6.5)), cap)

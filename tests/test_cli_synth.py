@@ -1,0 +1,132 @@
+"""`datacur synth`: every option, exit codes, the one-line summary, refusing to mix datasets."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from click.testing import CliRunner
+
+from datacur.cli import cli
+
+SMALL = ["--frames", "10", "20", "--sensors", "none"]
+
+
+def _run(*args: str):
+    return CliRunner().invoke(cli, ["synth", *args])
+
+
+def _route_dirs(root):
+    return sorted(p.parent for p in root.rglob("measurements"))
+
+
+def test_writes_a_dataset_and_prints_one_line(tmp_path):
+    result = _run(str(tmp_path / "out"), "--routes", "3", "--seed", "1", *SMALL)
+    assert result.exit_code == 0, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1
+    assert re.fullmatch(r"wrote 3 routes, \d+ frames, \d+ faults to .+ in \d+\.\ds", lines[0])
+    assert len(_route_dirs(tmp_path / "out")) == 3
+
+
+def test_faults_switch(tmp_path):
+    with_faults = _run(str(tmp_path / "a"), "--routes", "3", *SMALL)
+    without = _run(str(tmp_path / "b"), "--routes", "3", "--no-faults", *SMALL)
+    assert ", 0 faults" not in with_faults.output
+    assert ", 0 faults" in without.output
+    assert without.exit_code == with_faults.exit_code == 0
+
+
+def test_seed_and_frames_options(tmp_path):
+    for name in ("a", "b"):
+        assert _run(str(tmp_path / name), "--routes", "2", "--seed", "9", "--frames", "7", "7").exit_code == 0
+    files_a = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*.json.gz"))
+    files_b = sorted(p.relative_to(tmp_path / "b") for p in (tmp_path / "b").rglob("*.json.gz"))
+    assert files_a == files_b
+    for route in _route_dirs(tmp_path / "a"):
+        frames = sorted(p.name for p in (route / "boxes").iterdir())
+        assert frames == [] or len(frames) == 7
+
+
+def test_sensors_option(tmp_path):
+    assert (
+        _run(
+            str(tmp_path / "a"),
+            "--routes",
+            "2",
+            "--no-faults",
+            "--frames",
+            "5",
+            "5",
+            "--sensors",
+            "boxes,lidar",
+        ).exit_code
+        == 0
+    )
+    for route in _route_dirs(tmp_path / "a"):
+        assert sorted(p.name for p in route.iterdir() if p.is_dir()) == ["boxes", "lidar", "measurements"]
+    assert (
+        _run(str(tmp_path / "b"), "--routes", "1", "--frames", "5", "5", "--sensors", "none").exit_code == 0
+    )
+    for route in _route_dirs(tmp_path / "b"):
+        assert [p.name for p in route.iterdir() if p.is_dir()] == ["measurements"]
+
+
+def test_nested_option(tmp_path):
+    assert _run(str(tmp_path / "a"), "--routes", "4", "--nested", "1", *SMALL).exit_code == 0
+    depths = {len(route.relative_to(tmp_path / "a").parts) for route in _route_dirs(tmp_path / "a")}
+    assert depths == {3}
+
+
+def test_refuses_a_non_empty_directory(tmp_path):
+    out = tmp_path / "out"
+    assert _run(str(out), "--routes", "1", *SMALL).exit_code == 0
+    before = sorted(out.rglob("*"))
+    result = _run(str(out), "--routes", "1", *SMALL)
+    assert result.exit_code == 1
+    assert result.output.strip().splitlines() == [
+        f"error: {out} is not an empty directory; choose a new output directory or empty it first"
+    ]
+    assert "Traceback" not in result.output
+    assert sorted(out.rglob("*")) == before
+
+
+def test_accepts_an_existing_empty_directory(tmp_path):
+    (tmp_path / "empty").mkdir()
+    assert _run(str(tmp_path / "empty"), "--routes", "1", *SMALL).exit_code == 0
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--routes", "0"],
+        ["--routes", "-1"],
+        ["--routes", "many"],
+        ["--seed", "-3"],
+        ["--frames", "0", "5"],
+        ["--frames", "9", "3"],
+        ["--frames", "5"],
+        ["--sensors", "radar"],
+        ["--sensors", ","],
+        ["--nested", "1.5"],
+        ["--nested", "-0.1"],
+        ["--bogus"],
+    ],
+)
+def test_bad_values_are_usage_errors(tmp_path, args):
+    result = _run(str(tmp_path / "out"), *args)
+    assert result.exit_code == 2, result.output
+    assert "Error:" in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_out_dir_is_a_usage_error():
+    result = _run()
+    assert result.exit_code == 2 and "OUT_DIR" in result.output
+
+
+def test_out_dir_that_is_a_file(tmp_path):
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    result = _run(str(target), "--routes", "1", *SMALL)
+    assert result.exit_code == 2
