@@ -36,27 +36,50 @@ PASSED = "passed"
 OUTPUT_COLUMNS = ("kept", "keep_reason", "drop_reason", "drop_rule")
 
 
-def default_filters(
-    keep_random: float = 0.14,
-    speed_threshold: float = 0.1,
-    angle_threshold: float = 0.5,
-    skip_first: int = 10,
-    route_policy: str = "tfpp",
-) -> list[tuple[str, dict[str, Any]]]:
-    """The paper's recipe as (name, params) pairs: valid, route-policy, skip-first, label-change."""
-    return [
-        ("valid", {}),
-        ("route-policy", {"policy": route_policy}),
-        ("skip-first", {"frames": skip_first}),
-        (
-            "label-change",
-            {
-                "speed_threshold": speed_threshold,
-                "angle_threshold": angle_threshold,
-                "keep_random": keep_random,
-            },
-        ),
-    ]
+#: The paper's recipe, in order. Each filter's parameter defaults are the paper's numbers.
+RECIPE_FILTERS = ("valid", "route-policy", "skip-first", "label-change")
+#: The chain entry standing for the recipe's filters (`recipe` or `recipe:keep_random=0.2`).
+RECIPE = "recipe"
+#: Recipe options (the `datacur filter` options) -> the (filter, parameter) each one sets.
+RECIPE_OPTIONS = {
+    "keep_random": ("label-change", "keep_random"),
+    "speed_threshold": ("label-change", "speed_threshold"),
+    "angle_threshold": ("label-change", "angle_threshold"),
+    "skip_first": ("skip-first", "frames"),
+    "route_policy": ("route-policy", "policy"),
+}
+
+
+def default_filters(**options: Any) -> list[tuple[str, dict[str, Any]]]:
+    """The paper's recipe as (name, params) pairs: valid, route-policy tfpp, skip-first 10,
+    label-change 0.1 m/s / 0.5 deg keeping 14% of the rest. `options` (keep_random, speed_threshold,
+    angle_threshold, skip_first, route_policy) set the matching filter's parameter."""
+    chain = [(name, {}) for name in RECIPE_FILTERS]
+    params = dict(chain)
+    for option, value in options.items():
+        key = option.replace("-", "_")
+        if key not in RECIPE_OPTIONS:
+            raise PluginError(f"the recipe has no option {option!r} (options: {', '.join(RECIPE_OPTIONS)})")
+        name, parameter = RECIPE_OPTIONS[key]
+        params[name][parameter] = value
+    return chain
+
+
+Entry = str | tuple[str, Mapping[str, Any]]
+
+
+def chain_entries(filters: Sequence[Entry]) -> list[tuple[str, dict[str, Any]]]:
+    """Specs and (name, params) pairs as (name, raw params), with `recipe` expanded."""
+    entries = []
+    for entry in filters:
+        if isinstance(entry, str):
+            name, raw = parse_filter_spec(entry)
+        elif isinstance(entry, tuple | list) and len(entry) == 2 and isinstance(entry[0], str):
+            name, raw = entry[0], dict(entry[1] or {})
+        else:
+            raise PluginError(f"bad filter {entry!r}: give 'NAME[:key=value,...]' or a (name, params) pair")
+        entries.extend(default_filters(**raw) if name == RECIPE else [(name, raw)])
+    return entries
 
 
 @dataclass(frozen=True)
@@ -68,24 +91,20 @@ class Step:
     params: dict[str, Any]
 
 
-def build_chain(filters: Sequence[str | tuple[str, Mapping[str, Any]] | Step] | None = None) -> list[Step]:
+def build_chain(filters: Sequence[Entry | Step] | None = None) -> list[Step]:
     """Resolve specs (`"label-change:keep_random=0.2"`), (name, params) pairs or Steps into Steps.
 
-    None means the paper's recipe. PluginError for unknown names (with a did-you-mean) and bad parameters.
+    None means the paper's recipe, and so does an entry `recipe` (with optional recipe options).
+    PluginError for unknown names (with a did-you-mean) and bad parameters.
     """
     steps = []
     for entry in default_filters() if filters is None else filters:
         if isinstance(entry, Step):
             steps.append(entry)
             continue
-        if isinstance(entry, str):
-            name, raw = parse_filter_spec(entry)
-        elif isinstance(entry, tuple | list) and len(entry) == 2 and isinstance(entry[0], str):
-            name, raw = entry[0], dict(entry[1] or {})
-        else:
-            raise PluginError(f"bad filter {entry!r}: give 'NAME[:key=value,...]' or a (name, params) pair")
-        plugin = load_plugin(FILTERS, name)
-        steps.append(Step(name, plugin, plugin.parse_params(raw, name)))
+        for name, raw in chain_entries([entry]):
+            plugin = load_plugin(FILTERS, name)
+            steps.append(Step(name, plugin, plugin.parse_params(raw, name)))
     return steps
 
 
@@ -166,7 +185,7 @@ class FilterReport:
 
 def filter_manifest(
     frame: pl.DataFrame,
-    filters: Sequence[str | tuple[str, Mapping[str, Any]] | Step] | None = None,
+    filters: Sequence[Entry | Step] | None = None,
     seed: int = 0,
     keep_all: bool = False,
 ) -> tuple[pl.DataFrame, FilterReport]:
@@ -272,7 +291,7 @@ def default_output(path: str | os.PathLike) -> Path:
 def filter_manifest_file(
     path: str | os.PathLike,
     output: str | os.PathLike | None = None,
-    filters: Sequence[str | tuple[str, Mapping[str, Any]] | Step] | None = None,
+    filters: Sequence[Entry | Step] | None = None,
     seed: int = 0,
     keep_all: bool = False,
 ) -> tuple[Path, FilterReport]:

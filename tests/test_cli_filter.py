@@ -7,7 +7,10 @@ from conftest import check_manifest
 from test_filters_frames import manifest, route_rows, synthetic, write
 
 from datacur.cli import cli
+from datacur.cli.filter import filter_command
+from datacur.filtering import RECIPE_OPTIONS
 from datacur.manifest import read_manifest, read_metadata
+from datacur.plugins import FILTERS, load_plugin
 
 
 def run(*args: str):
@@ -190,6 +193,25 @@ def test_recipe_options_apply_to_the_matching_filter_of_a_chain(raw, tmp_path):
     ]
 
 
+def test_recipe_in_a_chain_with_recipe_options(raw, tmp_path):
+    out = tmp_path / "r.parquet"
+    result = run(
+        raw, "-o", out, "--filter", "recipe", "--filter", "towns:exclude=Town13", "--keep-random", "0.2"
+    )
+    assert result.exit_code == 0, result.output
+    filters = read_metadata(out)["lineage"][-1]["parameters"]["filters"]
+    assert [f["name"] for f in filters] == ["valid", "route-policy", "skip-first", "label-change", "towns"]
+    assert filters[3]["params"]["keep_random"] == 0.2
+    assert set(read_manifest(out)["town"]) == {"Town12"}
+
+
+def test_option_defaults_are_the_filters_defaults():
+    options = {p.name: p.default for p in filter_command.params}
+    for option, (name, key) in RECIPE_OPTIONS.items():
+        param = next(p for p in load_plugin(FILTERS, name).params if p.name == key)
+        assert options[option] == param.default, option
+
+
 def test_list_filters():
     result = CliRunner().invoke(cli, ["filter", "--list-filters"])
     assert result.exit_code == 0
@@ -225,6 +247,8 @@ def test_list_filters():
         (["--filter", "label-change:angle_threshold=abc"], "expected a number"),
         (["--filter", "towns"], "needs include= or exclude="),
         (["--filter", "towns:Town13"], "expected key=value"),
+        (["--filter", "recipe:keep=1"], "the recipe has no option 'keep'"),
+        (["--filter", "recipe:keep_random=0.2", "--keep-random", "0.3"], "both set keep_random"),
         (["--filter", "valid", "--skip-first", "5"], "no skip-first filter"),
         (["--filter", "label-change:keep_random=0.2", "--keep-random", "0.3"], "both set keep_random"),
     ],

@@ -16,6 +16,7 @@ from datacur import plugins
 from datacur.errors import ManifestError, PluginError
 from datacur.filtering import (
     OUTPUT_COLUMNS,
+    RECIPE_FILTERS,
     Step,
     build_chain,
     default_filters,
@@ -24,7 +25,7 @@ from datacur.filtering import (
 )
 from datacur.filters.base import Filter, FilterResult, Param, parse_filter_spec, parse_params
 from datacur.filters.label_change import label_change_mask
-from datacur.plugins import FILTERS, load_plugin
+from datacur.plugins import FILTERS
 
 # --- specs and parameters ------------------------------------------------------------------------
 
@@ -124,14 +125,28 @@ def test_default_chain_is_the_papers_recipe():
         ),
     ]
     assert build_chain(default_filters()) == steps
+    assert build_chain(["recipe"]) == steps
 
 
-def test_recipe_defaults_are_the_filters_own_defaults():
-    label = {p.name: p.default for p in load_plugin(FILTERS, "label-change").params}
-    assert default_filters()[3][1] == {
-        k: label[k] for k in ("speed_threshold", "angle_threshold", "keep_random")
-    }
-    assert default_filters()[2][1]["frames"] == load_plugin(FILTERS, "skip-first").params[0].default
+def test_recipe_options_set_the_matching_filter():
+    assert default_filters() == [(name, {}) for name in RECIPE_FILTERS]
+    chain = default_filters(keep_random=0.2, skip_first=5, route_policy="all")
+    assert chain[1:] == [
+        ("route-policy", {"policy": "all"}),
+        ("skip-first", {"frames": 5}),
+        ("label-change", {"keep_random": 0.2}),
+    ]
+    with pytest.raises(PluginError, match="the recipe has no option 'keep'"):
+        default_filters(keep=0.2)
+
+
+def test_recipe_entry_expands_in_a_chain():
+    steps = build_chain(["recipe:keep_random=0.3,speed-threshold=1", "towns:exclude=Town13"])
+    assert [s.name for s in steps] == [*RECIPE_FILTERS, "towns"]
+    assert steps[3].params["keep_random"] == 0.3 and steps[3].params["speed_threshold"] == 1.0
+    assert build_chain([("recipe", {})]) == build_chain()
+    with pytest.raises(PluginError, match="above the maximum"):
+        build_chain(["recipe:keep_random=3"])
 
 
 def test_build_chain_entries():

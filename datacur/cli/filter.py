@@ -9,19 +9,17 @@ import click
 from click.core import ParameterSource
 
 from datacur.errors import PluginError
-from datacur.filtering import Step, build_chain, default_filters, filter_manifest_file, format_waterfall
-from datacur.filters.base import parse_filter_spec
+from datacur.filtering import (
+    RECIPE_OPTIONS,
+    Step,
+    build_chain,
+    chain_entries,
+    default_filters,
+    filter_manifest_file,
+    format_waterfall,
+)
 from datacur.filters.route_policy import POLICIES
 from datacur.plugins import FILTERS, load_plugin, plugin_names
-
-#: Recipe option -> (filter, parameter) it sets; with --filter it sets that filter's parameter.
-RECIPE_OPTIONS = {
-    "keep_random": ("label-change", "keep_random"),
-    "speed_threshold": ("label-change", "speed_threshold"),
-    "angle_threshold": ("label-change", "angle_threshold"),
-    "skip_first": ("skip-first", "frames"),
-    "route_policy": ("route-policy", "policy"),
-}
 
 
 class Number(click.ParamType):
@@ -64,13 +62,13 @@ def _list_filters(ctx: click.Context, param: click.Parameter, value: bool) -> No
 
 
 def _chain(ctx: click.Context, specs: tuple[str, ...], options: dict) -> list[Step]:
-    """The chain: the recipe with `options`, or exactly the --filter specs with the recipe options
-    that were given explicitly applied to the matching filter (an error if none matches or the
-    spec sets the same parameter)."""
+    """The recipe with `options`; or, with --filter, exactly the given chain (`recipe` expands to
+    the recipe's filters) with the recipe options given explicitly set on the matching filters
+    (a usage error if there is none, or if the spec sets the same parameter)."""
     try:
         if not specs:
             return build_chain(default_filters(**options))
-        entries = [parse_filter_spec(spec) for spec in specs]
+        entries = chain_entries(specs)
         for option, value in options.items():
             if ctx.get_parameter_source(option) in (ParameterSource.DEFAULT, None):
                 continue
@@ -145,7 +143,7 @@ def _chain(ctx: click.Context, specs: tuple[str, ...], options: dict) -> list[St
     "specs",
     multiple=True,
     metavar="NAME[:key=value,...]",
-    help="A filter of a custom chain, in order (repeatable); replaces the recipe.",
+    help="A filter of a custom chain, in order (repeatable); replaces the recipe ('recipe' stands for its filters).",
 )
 @click.option("--keep-all", is_flag=True, help="Write every row, with kept and drop_reason.")
 @click.option(
