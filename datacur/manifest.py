@@ -9,7 +9,6 @@ from __future__ import annotations
 import base64
 import json
 import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from datacur import __version__
-from datacur.errors import ManifestError, OutputError
+from datacur.atomic import atomic_path
+from datacur.errors import ManifestError
 from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exported)
 
 SCHEMA_VERSION = 1
@@ -159,7 +159,7 @@ def _encode_metadata(metadata: dict) -> bytes:
 
 
 class ManifestWriter:
-    """Stream tables into a manifest atomically: a temp file in the target folder, renamed on success.
+    """Stream tables into a manifest atomically (datacur.atomic): nothing appears at `path` until the end.
 
     Use as a context manager; metadata can be set until the end (e.g. the routes table). On an
     exception the temp file is removed and an existing manifest at `path` is left untouched.
@@ -172,18 +172,12 @@ class ManifestWriter:
         self.metadata: dict | None = None
         self.rows = 0
         self._writer: pq.ParquetWriter | None = None
-        self._tmp: Path | None = None
+        self._target = atomic_path(self.path)
 
     def __enter__(self) -> ManifestWriter:
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
-            os.close(fd)
-        except OSError as error:
-            raise OutputError(f"cannot write {self.path}: {error.strerror or error}") from None
-        self._tmp = Path(tmp)
+        tmp = self._target.__enter__()
         # The Arrow schema (which carries our metadata) is stored by hand at close, once the metadata is known.
-        self._writer = pq.ParquetWriter(self._tmp, self.schema, compression="zstd", store_schema=False)
+        self._writer = pq.ParquetWriter(tmp, self.schema, compression="zstd", store_schema=False)
         return self
 
     def write(self, table: pa.Table | pl.DataFrame) -> None:
@@ -204,13 +198,10 @@ class ManifestWriter:
                     {b"ARROW:schema": base64.b64encode(arrow_schema), METADATA_KEY: encoded}
                 )
             self._writer.close()
-            if exc_type is None:
-                os.replace(self._tmp, self.path)
-        except OSError as error:
-            raise OutputError(f"cannot write {self.path}: {error.strerror or error}") from None
-        finally:
-            if self._tmp.exists():
-                self._tmp.unlink()
+        except BaseException as error:
+            self._target.__exit__(type(error), error, error.__traceback__)
+            raise
+        self._target.__exit__(exc_type, exc, tb)
 
 
 def write_manifest(frame: pl.DataFrame | pa.Table, path: str | os.PathLike, metadata: dict) -> Path:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,8 @@ import numpy as np
 import polars as pl
 
 from datacur.analyzers.base import LabelTable, parse_spec, resolve_parameters
-from datacur.errors import DatacurError, ManifestError, OutputError, PluginError
+from datacur.atomic import write_bytes_atomically
+from datacur.errors import DatacurError, ManifestError, PluginError
 from datacur.labels import SPEED_CLASSES, label_problems, speed_class_index, two_hot_parts, validate_classes
 from datacur.manifest import require_columns
 from datacur.plugins import ANALYZERS, load_plugin
@@ -318,16 +318,5 @@ def write_weights_json(document: Mapping[str, Any], path: str | os.PathLike) -> 
     """Write the weights document as JSON atomically (a temp file beside `path`, then os.replace)."""
     path = Path(path)
     text = json.dumps(json_ready(dict(document)), indent=2, allow_nan=False) + "\n"
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except OSError as error:
-        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
+    write_bytes_atomically(text.encode("utf-8"), path)
     return path

@@ -113,3 +113,14 @@ def test_lineage_is_appended_not_mutated():
 def test_require_columns_names_every_missing_column():
     with pytest.raises(ManifestError, match="target_speed, brake"):
         require_columns(["route"], ["route", "target_speed", "brake"], "the label-change filter")
+
+
+def test_written_files_get_ordinary_permissions(tmp_path):
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        path = write_manifest(tiny_frame(), tmp_path / "m.parquet", metadata())
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
