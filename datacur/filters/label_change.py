@@ -61,7 +61,7 @@ def effective_speed(frame: pl.DataFrame, brake_as_zero: bool = True) -> np.ndarr
     if brake_as_zero:
         brake = pl.col("brake")
         speed = pl.when(brake.is_null()).then(None).when(brake).then(pl.lit(0.0)).otherwise(speed)
-    return frame.select(speed.alias("speed")).to_series().to_numpy().astype(np.float64)
+    return frame.select(speed.alias("speed")).to_series().to_numpy().astype(np.float64, copy=False)
 
 
 def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = 10) -> np.ndarray:
@@ -94,7 +94,7 @@ def checkpoint_xy(column: pl.Series, checkpoints: int) -> tuple[np.ndarray, np.n
     if lists.null_count:
         lengths[~np.asarray(lists.is_valid())] = 0
     points = lists.values
-    coordinates = points.values.to_numpy(zero_copy_only=False).astype(np.float64)
+    coordinates = points.values.to_numpy(zero_copy_only=False).astype(np.float64, copy=False)
     if points.null_count:
         null_points = ~np.asarray(points.is_valid())
         coordinates = coordinates.copy()
