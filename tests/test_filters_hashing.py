@@ -117,8 +117,16 @@ def test_known_answers():
     route = "Accident/Town12_Rep0_1044_0_route0_11_27_14_03_59"
     assert route_key(route) == 0xE5B78523B75A63EC
     routes, frames = pl.Series([route] * 3), pl.Series([0, 10, 11])
-    assert retention_hash(routes, frames, 0).tolist() == [0xBB8409950916F18A, 0x4CF03AD58149FA70, 0xFAB0857AB4D14BC7]
-    assert retention_hash(routes, frames, 1).tolist() == [0xD25E4DF466E467CA, 0x0C51B2CBBFC56572, 0xB49E904F93CB01A0]
+    assert retention_hash(routes, frames, 0).tolist() == [
+        0xBB8409950916F18A,
+        0x4CF03AD58149FA70,
+        0xFAB0857AB4D14BC7,
+    ]
+    assert retention_hash(routes, frames, 1).tolist() == [
+        0xD25E4DF466E467CA,
+        0x0C51B2CBBFC56572,
+        0xB49E904F93CB01A0,
+    ]
     # 0x4CF0... / 2**64 = 0.3005: frame 10 is kept at p = 0.31, not at p = 0.30.
     assert retention_mask(routes, frames, 0, 0.31).tolist() == [False, True, False]
     assert retention_mask(routes, frames, 0, 0.30).tolist() == [False, False, False]
