@@ -137,7 +137,8 @@ def synthesize(
             continue
         road_rng = np.random.default_rng([seed, 1, int(spec.xml_stem.split("_")[0])])
         sim = simulate(spec, road_rng, np.random.default_rng([seed, 2, spec.number]))
-        measurements, boxes = frame_records(sim, np.random.default_rng([seed, 3, spec.number]))
+        records_rng = np.random.default_rng([seed, 3, spec.number])
+        measurements, boxes = frame_records(sim, records_rng, with_boxes="boxes" in folders)
         frame_faults = plan.frame_faults(spec.number)
         on_disk = write_route(route_dir, measurements, boxes, folders, frame_faults)
         injected += [Fault(spec.relative, frame, kind) for frame, kind in sorted(frame_faults.items())]

@@ -26,6 +26,7 @@ A_DEC = 2.5  # deceleration when tracking a lower target (m/s^2)
 A_PLAN = 1.2  # deceleration of the planned approach to a stop (m/s^2)
 A_BRAKE = 3.0  # deceleration assumed when deciding to brake (m/s^2)
 STOP_GAP = 0.4  # distance to the stop point below which the ego halts
+END_MARGIN = 24  # frames a completed route drives after its last wait
 
 #: Hazard kinds, by code: the measurement flag each one sets while the expert brakes for it.
 HAZARD_FLAGS = {
@@ -123,8 +124,12 @@ def cruise_speed(curvature: np.ndarray, limit: np.ndarray, junction: np.ndarray,
     return windows.min(axis=1)
 
 
-def drive(road: Road, frames: int, start_s: float) -> Drive:
-    """Run the expert's longitudinal behaviour for `frames` frames from rest at `start_s`."""
+def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -> Drive:
+    """Run the expert's longitudinal behaviour for `frames` frames from rest at `start_s`.
+
+    With `finish_moving`, a wait that would last into the final END_MARGIN frames is cut short, so
+    a completed route ends driving towards its destination rather than standing at a red light.
+    """
     n_grid = len(road.cruise)
     cruise = road.cruise.tolist()
     events = road.events
@@ -172,6 +177,8 @@ def drive(road: Road, frames: int, start_s: float) -> Drive:
             if remaining < 0.3 or v < 0.3:
                 v_new = 0.0
                 wait_left = events[ev].wait
+                if finish_moving:
+                    wait_left = min(wait_left, max(2, frames - t - END_MARGIN))
             else:
                 a_req = min(max(v * v / (2 * remaining), 0.8), 8.0)
                 v_new = max(v - a_req * DT, 0.0)

@@ -81,6 +81,8 @@ class _Actors:
             item["ego"] = (ex, ey, (yaw - ego.theta + np.pi) % (2 * np.pi) - np.pi)
             item["distance"] = np.hypot(ex, ey)
             item["show"] = item["visible"] & (item["distance"] < BOX_RANGE) & (ex > -20.0)
+            item["rows"] = list(zip(ex.tolist(), ey.tolist(), item["ego"][2].tolist(), item["distance"].tolist(),
+                                    x.tolist(), y.tolist(), yaw.tolist(), item["speed"].tolist(), strict=True))  # fmt: skip
 
     def _add(self, kind, actor_id, type_id, s, lateral, visible, speed) -> None:
         speed = np.broadcast_to(np.asarray(speed, float), s.shape)
@@ -89,9 +91,7 @@ class _Actors:
 
 
 def _box(item: dict, t: int, ego_z: float, red: bool) -> dict:
-    ex, ey, yaw = (float(a[t]) for a in item["ego"])
-    distance = float(item["distance"][t])
-    wx, wy, wyaw = (float(a[t]) for a in item["world"])
+    ex, ey, yaw, distance, wx, wy, wyaw, speed = item["rows"][t]
     kind = item["kind"]
     points = int(max(0.0, 4000.0 / (distance + 2.0) ** 1.6))
     common = {"extent": CAR_EXTENT, "position": [ex, ey, 0.0], "yaw": yaw}
@@ -109,7 +109,6 @@ def _box(item: dict, t: int, ego_z: float, red: bool) -> dict:
         return {"class": "static", **common, "extent": [0.4, 0.4, 0.5], "num_points": points,
                 "distance": distance, "id": item["id"], "type_id": item["type_id"]}  # fmt: skip
     color, color_name = COLORS[item["id"] % len(COLORS)]
-    speed = float(item["speed"][t])
     return {
         "class": "car", "color_rgb": color, "color_name": color_name, "next_action": "LaneFollow",
         "vehicle_cuts_in": False, "road_id": 3 + item["id"] % 40, "lane_id": -1 if ey > -2.0 else 1,
@@ -124,8 +123,10 @@ def _box(item: dict, t: int, ego_z: float, red: bool) -> dict:
     }  # fmt: skip
 
 
-def frame_records(sim: Simulation, rng: np.random.Generator) -> tuple[list[dict], list[list[dict]]]:
-    """The measurements dict and the boxes list of every frame of a simulated route."""
+def frame_records(
+    sim: Simulation, rng: np.random.Generator, with_boxes: bool = True
+) -> tuple[list[dict], list[list[dict]]]:
+    """The measurements dict and (if `with_boxes`) the boxes list of every frame of a simulated route."""
     drive, ego, road = sim.drive, sim.pose, sim.road
     n = len(drive.s)
     grid = np.minimum((drive.s / DS).astype(np.int64), len(road.limit) - 1)
@@ -196,6 +197,8 @@ def frame_records(sim: Simulation, rng: np.random.Generator) -> tuple[list[dict]
             "angle": cols["angle"][t], "augmentation_translation": aug_t, "augmentation_rotation": aug_r,
             "ego_matrix": _matrix(x, y, ego_z, theta),
         })  # fmt: skip
+        if not with_boxes:
+            continue
         frame_boxes = [{
             "class": "ego_car", "extent": CAR_EXTENT, "position": [0.0, 0.0, 0.0], "yaw": 0.0, "num_points": -1,
             "distance": -1, "speed": cols["speed"][t], "brake": 1.0 if cols["brake"][t] else 0.0, "id": ego_id,

@@ -64,22 +64,22 @@ URBAN = Environment(
     segment=(35.0, 110.0),
     radius=(40.0, 250.0),
     limits=(30 * KMH, 40 * KMH, 50 * KMH, 60 * KMH),
-    limit_weights=(0.85, 0.03, 0.06, 0.06),
+    limit_weights=(0.87, 0.03, 0.04, 0.06),
     p_junction=0.85,
     p_light=0.5,
-    p_red=0.8,
+    p_red=0.82,
     p_stop_sign=0.2,
     p_yield=0.35,
     p_walker=0.07,
-    p_follow=0.3,
-    p_jam=0.22,
+    p_follow=0.25,
+    p_jam=0.3,
 )
 INTERURBAN = Environment(
     name="interurban",
     segment=(90.0, 260.0),
     radius=(60.0, 500.0),
     limits=(50 * KMH, 55 * KMH, 60 * KMH, 70 * KMH, 80 * KMH),
-    limit_weights=(0.2, 0.4, 0.3, 0.07, 0.03),
+    limit_weights=(0.2, 0.3, 0.3, 0.12, 0.08),
     p_junction=0.5,
     p_light=0.4,
     p_red=0.6,
@@ -149,7 +149,7 @@ def _segment(b: _Builder, env: Environment, limit: float) -> None:
         b.follows.append(Follow(s0, s0 + rng.uniform(30, 120), speed, b.next_actor(), car, rng.uniform(0, 6)))
     if rng.random() < env.p_jam:
         s = start + rng.uniform(0.3, 0.9) * length
-        wait, creep = int(rng.integers(30, 180)), int(rng.integers(8, 40))
+        wait, creep = int(rng.integers(40, 200)), int(rng.integers(8, 40))
         car = str(rng.choice(CAR_TYPES))
         b.events.append(Event(s, VEHICLE, wait, creep, rng.uniform(0.3, 3.0), b.next_actor(), car))
     b.add(length, curvature, limit, False)
@@ -164,7 +164,7 @@ def _junction(b: _Builder, env: Environment, limit: float) -> None:
     control = rng.random()
     if control < env.p_light:
         if rng.random() < env.p_red:
-            b.events.append(Event(entry - 1.5, RED_LIGHT, int(rng.integers(50, 220)), 0, 0.0, b.next_actor()))
+            b.events.append(Event(entry - 1.5, RED_LIGHT, int(rng.integers(60, 240)), 0, 0.0, b.next_actor()))
     elif control < env.p_light + env.p_stop_sign:
         b.events.append(Event(entry - 1.0, STOP_SIGN, int(rng.integers(3, 10)), 0, 0.0, b.next_actor()))
     elif rng.random() < env.p_yield:
@@ -194,7 +194,7 @@ def _special(b: _Builder, special: str, at: float, limit: float) -> np.ndarray |
     rng = b.rng
     if special == "obstacle":
         kind = str(rng.choice(OBSTACLE_TYPES))
-        b.events.append(Event(at - 8.0, OBSTACLE, int(rng.integers(20, 120)), 0, 0.0, b.next_actor(), kind))
+        b.events.append(Event(at - 8.0, OBSTACLE, int(rng.integers(30, 150)), 0, 0.0, b.next_actor(), kind))
         return np.array([at])
     if special == "walker":
         _walker(b, at, (10, 50))

@@ -25,7 +25,7 @@ SCENARIOS = {
     "HighwayExit": ("interurban", "none"),
     "InterurbanActorFlow": ("interurban", "cut_in"),
     "InvadingTurn": ("urban", "none"),
-    "MergerIntoSlowTraffic": ("highway", "cut_in"),
+    "MergerIntoSlowTraffic": ("interurban", "cut_in"),
     "NonSignalizedJunctionLeftTurn": ("urban", "none"),
     "NonSignalizedJunctionRightTurn": ("urban", "none"),
     "OppositeVehicleRunningRedLight": ("urban", "red_light"),
@@ -177,7 +177,7 @@ def simulate(spec: RouteSpec, road_rng: np.random.Generator, rng: np.random.Gene
     special_at = 30.0 + road_rng.uniform(0.15, 0.5) * spec.frames * DT * min(top, 20.0) * 0.45
     road = build_road(road_rng, length, env, special, special_at)
     start = float(rng.uniform(2.0, 6.0))
-    motion = drive(road, spec.frames, start)
+    motion = drive(road, spec.frames, start, finish_moving=spec.outcome not in ("timeout", "blocked"))
     route_end = float(motion.s[-1] + rng.uniform(3.6, 9.0))
     n_waves = 3
     wobble = (
