@@ -232,7 +232,9 @@ def test_list_filters():
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--keep-random", "1.5"], "'1.5' is not a number between 0.0 and 1.0"),
+        (["--keep-random", "1.5"], "'1.5' is not a finite number between 0.0 and 1.0"),
+        (["--speed-threshold", "inf"], "--speed-threshold"),
+        (["--filter", "label-change:angle_threshold=inf"], "expected a finite number"),
         (["--keep-random", "nan"], "--keep-random"),
         (["--speed-threshold", "-1"], "--speed-threshold"),
         (["--angle-threshold", "abc"], "'abc' is not a number"),

@@ -86,7 +86,8 @@ def test_parse_params_types_and_defaults():
     [
         ({"g": "1"}, r"filter 't' has no parameter 'g' \(parameters: f, i, b, s, names, numbers\)"),
         ({"f": "abc"}, "expected a number"),
-        ({"f": "nan"}, "expected a number"),
+        ({"f": "nan"}, "expected a finite number"),
+        ({"f": "inf"}, "expected a finite number"),
         ({"f": "1.5"}, "above the maximum"),
         ({"f": "-0.1"}, "below the minimum"),
         ({"f": True}, "expected a number"),

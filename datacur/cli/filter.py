@@ -23,7 +23,7 @@ from datacur.plugins import FILTERS, load_plugin, plugin_names
 
 
 class Number(click.ParamType):
-    """A float within [minimum, maximum]; NaN is refused (click's FloatRange lets it through)."""
+    """A finite float within [minimum, maximum] (click's FloatRange lets NaN through)."""
 
     name = "number"
 
@@ -35,13 +35,13 @@ class Number(click.ParamType):
             number = float(value)
         except (TypeError, ValueError):
             self.fail(f"{value!r} is not a number", param, ctx)
-        if math.isnan(number) or not self.minimum <= number <= self.maximum:
+        if not math.isfinite(number) or not self.minimum <= number <= self.maximum:
             bounds = (
                 f"between {self.minimum} and {self.maximum}"
                 if self.maximum < math.inf
                 else f">= {self.minimum}"
             )
-            self.fail(f"{value!r} is not a number {bounds}", param, ctx)
+            self.fail(f"{value!r} is not a finite number {bounds}", param, ctx)
         return number
 
 

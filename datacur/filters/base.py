@@ -168,8 +168,8 @@ def _scalar(kind: str, value: Any, where: str) -> Any:
         number = float(value.strip()) if isinstance(value, str) else float(value)
     except (TypeError, ValueError):
         raise PluginError(f"{where}: expected a number, got {value!r}") from None
-    if math.isnan(number):
-        raise PluginError(f"{where}: expected a number, got {value!r}")
+    if not math.isfinite(number):
+        raise PluginError(f"{where}: expected a finite number, got {value!r}")
     return number
 
 
