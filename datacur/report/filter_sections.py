@@ -34,6 +34,9 @@ def label_change_section(ctx: Context) -> Section:
     valid = ctx.frame["valid"].fill_null(False)
     changed = ctx.label_change & valid
     total = int(valid.sum())
+    if total == 0:
+        body.append(paragraph("The manifest has no valid frames, so no frame is a label change.", "note"))
+        return Section("label-changes", "Label changes", "\n".join(body))
     overall = int(changed.sum()) / max(total, 1)
     body.append(
         cards(

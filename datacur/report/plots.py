@@ -14,7 +14,14 @@ from matplotlib import colormaps
 from matplotlib.colors import LogNorm, to_rgb
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
-from matplotlib.ticker import FuncFormatter, NullFormatter, PercentFormatter
+from matplotlib.ticker import (
+    FixedLocator,
+    FuncFormatter,
+    MaxNLocator,
+    NullFormatter,
+    NullLocator,
+    PercentFormatter,
+)
 
 BLUE = "#3467a6"
 ORANGE = "#e0863a"
@@ -95,6 +102,7 @@ def hbar(
         ax.xaxis.set_major_formatter(PercentFormatter(1.0, decimals=0))
         text = [f"{v:.1%}" for v in values]
     else:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
         text = [f"{v:,.0f}" for v in values]
     ax.bar_label(bars, text, padding=3, fontsize=7.5, color=INK, bbox=_LABEL_BOX)
@@ -120,6 +128,7 @@ def histogram(values: np.ndarray, xlabel: str, ylabel: str, bins: int = 30, widt
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", color=LIGHT, linewidth=0.8)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
     return render(figure)
 
@@ -193,14 +202,25 @@ def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequen
     bars = ax.bar(positions, weights, color=BLUE, width=0.6, label="this manifest")
     ax.bar_label(bars, [f"{w:.2f}" for w in weights], padding=2, fontsize=7.5, color=INK)
     if reference is not None:
-        ax.scatter(positions, reference, marker="D", s=22, color=ORANGE, zorder=3, label="paper (TF++ data)")
+        ax.scatter(
+            positions,
+            reference,
+            marker="_",
+            s=420,
+            linewidths=2.2,
+            color=ORANGE,
+            zorder=3,
+            label="paper (TF++ data)",
+        )
     ax.axhline(1.0, color=GREY, linewidth=0.8, linestyle=":")
     ax.set_yscale("log")
+    values = [*weights, *(reference or [])]
+    low, high = min(values) / 1.6, max(values) * 1.8
+    ticks = [t * 10.0**e for e in range(-4, 6) for t in (1, 2, 5) if low <= t * 10.0**e <= high]
+    ax.yaxis.set_major_locator(FixedLocator(ticks))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.yaxis.set_minor_formatter(NullFormatter())
-    ax.set_ylim(
-        min(min(weights), *(reference or [1.0])) / 1.6, max(max(weights), *(reference or [1.0])) * 1.8
-    )
+    ax.yaxis.set_minor_locator(NullLocator())
+    ax.set_ylim(low, high)
     ax.set_xticks(positions, class_labels(classes))
     ax.set_xlabel("speed class (m/s)")
     ax.set_ylabel("weight  N / (K · n_c), log scale")

@@ -1,0 +1,290 @@
+"""write_report end to end: a synthesized dataset, indexed and filtered, reported; inputs that must fail."""
+
+from __future__ import annotations
+
+import base64
+import re
+import xml.etree.ElementTree as ElementTree
+from html.parser import HTMLParser
+from pathlib import Path
+
+import polars as pl
+import pytest
+from test_report_aggregate import manifest_frame, write_test_manifest
+
+from datacur.errors import ManifestError, OutputError
+from datacur.filtering import filter_manifest_file
+from datacur.indexing import index_dataset
+from datacur.manifest import new_metadata, read_manifest, write_manifest
+from datacur.report import default_output, write_report
+from datacur.synth import synthesize
+
+SECTIONS = ["overview", "routes", "scenarios", "speed", "label-changes", "problems"]
+
+
+class Page(HTMLParser):
+    """What a test needs from a report: sections (id, heading), images, scripts, external references."""
+
+    def __init__(self, text: str):
+        super().__init__()
+        self.sections: list[list[str]] = []
+        self.images: list[dict[str, str]] = []
+        self.scripts = 0
+        self.references: list[str] = []
+        self._in_h2 = False
+        self.feed(text)
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "section":
+            self.sections.append([attrs.get("id", ""), ""])
+        elif tag == "h2":
+            self._in_h2 = True
+        elif tag == "img":
+            self.images.append(attrs)
+        elif tag == "script":
+            self.scripts += 1
+        for name in ("src", "href"):
+            value = attrs.get(name) or ""
+            if value and not value.startswith(("data:", "#")):
+                self.references.append(value)
+
+    def handle_endtag(self, tag):
+        if tag == "h2":
+            self._in_h2 = False
+
+    def handle_data(self, data):
+        if self._in_h2 and self.sections:
+            self.sections[-1][1] += data
+
+
+def svg_of(image: dict[str, str]) -> ElementTree.Element:
+    prefix = "data:image/svg+xml;base64,"
+    assert image["src"].startswith(prefix)
+    return ElementTree.fromstring(base64.b64decode(image["src"][len(prefix) :]))
+
+
+def section_text(text: str, section: str) -> str:
+    """The HTML of one section (between its tag and the next section)."""
+    start = text.index(f'<section id="{section}">')
+    return text[start : text.index("</section>", start)]
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """A synthesized dataset with faults, its raw, filtered and --keep-all manifests."""
+    folder = tmp_path_factory.mktemp("report")
+    synthesize(folder / "data", routes=10, seed=3, faults=True, frames=(60, 120))
+    raw = folder / "raw.parquet"
+    index_dataset([folder / "data"], raw, workers=1)
+    filtered, report = filter_manifest_file(raw, folder / "filtered.parquet")
+    keep_all, _ = filter_manifest_file(raw, folder / "keep_all.parquet", keep_all=True)
+    return {"folder": folder, "raw": raw, "filtered": filtered, "keep_all": keep_all, "filter_report": report}
+
+
+@pytest.fixture(scope="module")
+def compared(dataset):
+    """The report of the raw manifest against the filtered one, with the progress steps seen."""
+    steps: list[str] = []
+    out = dataset["folder"] / "compare.html"
+    summary = write_report(dataset["raw"], out, dataset["filtered"], progress=steps.append)
+    return summary, out.read_text(encoding="utf-8"), steps
+
+
+def test_report_has_every_section_and_is_self_contained(compared):
+    summary, text, _ = compared
+    page = Page(text)
+    ids = [section_id for section_id, _ in page.sections]
+    assert ids == [*SECTIONS[:5], "compare", "problems"]
+    assert [title for _, title in page.sections] == summary.sections
+    assert page.scripts == 0
+    assert page.references == []  # everything inline: no file, no URL
+    assert not re.search(r"url\(|@import|https?://(?!www\.w3\.org)", text.split("<body>")[0])
+    assert len(page.images) >= 15
+    for image in page.images:
+        assert image["alt"]
+        root = svg_of(image)
+        assert root.tag.endswith("svg")
+        assert float(root.get("width").removesuffix("pt")) > 100
+
+
+def test_summary_matches_the_file(compared, dataset):
+    summary, text, _ = compared
+    assert summary.path.read_bytes() == text.encode("utf-8")
+    assert summary.bytes == len(text.encode("utf-8"))
+    assert summary.frames == read_manifest(dataset["raw"]).height
+    assert summary.compared_frames == read_manifest(dataset["filtered"]).height
+    assert summary.seconds > 0
+
+
+def test_progress_names_each_step(compared):
+    _, _, steps = compared
+    assert steps[0] == "reading raw.parquet"
+    assert "reading filtered.parquet" in steps
+    for step in ("routes", "label changes", "speed labels", "comparison", "data problems"):
+        assert step in steps
+    assert steps[-1] == "writing compare.html"
+
+
+def test_overview_numbers(compared, dataset):
+    _, text, _ = compared
+    frame = read_manifest(dataset["raw"])
+    overview = section_text(text, "overview")
+    valid = int(frame["valid"].sum())
+    assert f'<div class="value">{frame.height:,}</div><div class="label">frames</div>' in overview
+    assert f'<div class="value">{valid:,}</div><div class="label">valid frames</div>' in overview
+    assert (
+        f'<div class="value">{frame.height - valid:,}</div><div class="label">invalid frames</div>'
+        in overview
+    )
+    assert f"{frame.height / 4 / 3600:,.1f} h" in overview
+    assert 'unknown</div><div class="label">disk footprint' in overview
+    assert "<code>index</code>" in overview and "<code>filter</code>" not in overview
+
+
+def test_routes_section_names_what_tfpp_drops(compared, dataset):
+    _, text, _ = compared
+    routes = section_text(text, "routes")
+    assert "FAILED_" in routes  # the synthetic set has failed folders
+    steps = {step.name: step for step in dataset["filter_report"].steps}
+    for reason in steps["route-policy"].reasons:
+        assert f"<code>{reason}</code>" in routes
+
+
+def test_compare_section_shows_the_filter_waterfall(compared, dataset):
+    _, text, _ = compared
+    compare = section_text(text, "compare")
+    report = dataset["filter_report"]
+    for step in report.steps:
+        assert f'<td><code>{step.name}</code></td><td class="num">{step.rows_in:,}</td>' in compare
+    assert f'{report.rows_out:,}</div><div class="label">frames after' in compare
+    assert f"{report.epoch_factor:.2f}×" in compare
+    assert f'<code>label_change</code></td><td class="num">{report.kept_label_change:,}' in compare
+
+
+def test_problems_section_lists_every_error_kind(compared, dataset):
+    _, text, _ = compared
+    frame = read_manifest(dataset["raw"])
+    problems = section_text(text, "problems")
+    kinds = frame.filter(~pl.col("valid"))["error_kind"].unique().to_list()
+    assert kinds  # synthesized with faults
+    for kind in kinds:
+        assert f"<code>{kind}</code>" in problems
+    assert "no results.json.gz" in problems or "no frames" in problems
+
+
+@pytest.mark.parametrize("which", ["filtered", "keep_all"])
+def test_filtered_and_keep_all_manifests_alone(dataset, which, tmp_path):
+    out = tmp_path / "alone.html"
+    summary = write_report(dataset[which], out)
+    text = out.read_text(encoding="utf-8")
+    assert [section_id for section_id, _ in Page(text).sections] == SECTIONS
+    assert summary.compared_frames is None
+    changes = section_text(text, "label-changes")
+    if which == "filtered":
+        assert "keep_reason = label_change" in changes
+    else:
+        assert "keeps as label changes, keeps for another reason, or drops" in changes
+        assert "valid kept frames (kept = true)" in section_text(text, "speed")
+
+
+def test_default_output_is_beside_the_manifest(tmp_path):
+    assert default_output(tmp_path / "raw.parquet") == tmp_path / "raw.report.html"
+
+
+def test_text_is_escaped(tmp_path):
+    frame, metadata = manifest_frame(routes=4, frames=30)
+    frame = frame.with_columns(pl.lit("<b>Bad & Co</b>").alias("scenario"))
+    write_manifest(frame, tmp_path / "m.parquet", {**metadata, "routes": []})
+    write_report(tmp_path / "m.parquet", tmp_path / "r.html")
+    text = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert "<b>Bad" not in text
+    assert "&lt;b&gt;Bad &amp; Co&lt;/b&gt;" in text
+
+
+def test_disk_footprint_from_a_bytes_column(tmp_path):
+    frame, metadata = manifest_frame(routes=3, frames=20)
+    frame = frame.with_columns(pl.lit(1000, pl.Int64).alias("rgb_bytes"))
+    write_manifest(frame, tmp_path / "m.parquet", metadata)
+    write_report(tmp_path / "m.parquet", tmp_path / "r.html")
+    assert '60.0 KB</div><div class="label">disk footprint' in (tmp_path / "r.html").read_text(
+        encoding="utf-8"
+    )
+
+
+def test_size_does_not_grow_with_frames(tmp_path):
+    """Aggregated before plotting: 10x the routes gives about the same file."""
+    sizes = []
+    for routes in (12, 120):
+        write_test_manifest(tmp_path / f"m{routes}.parquet", routes=routes, frames=100)
+        sizes.append(write_report(tmp_path / f"m{routes}.parquet", tmp_path / f"r{routes}.html").bytes)
+    assert sizes[1] < 1.3 * sizes[0]
+    assert sizes[1] < 5_000_000
+
+
+def test_manifest_without_checkpoints_skips_the_label_change_test(tmp_path):
+    frame, metadata = manifest_frame(routes=3, frames=20)
+    write_manifest(frame.drop("checkpoints"), tmp_path / "m.parquet", metadata)
+    write_report(tmp_path / "m.parquet", tmp_path / "r.html")
+    changes = section_text((tmp_path / "r.html").read_text(encoding="utf-8"), "label-changes")
+    assert "needs the checkpoints column" in changes
+
+
+# --- bad inputs ---------------------------------------------------------------------------------
+
+
+def test_not_a_manifest(tmp_path):
+    (tmp_path / "x.parquet").write_text("not parquet")
+    with pytest.raises(ManifestError, match="not a Parquet file"):
+        write_report(tmp_path / "x.parquet", tmp_path / "r.html")
+    pl.DataFrame({"a": [1]}).write_parquet(tmp_path / "plain.parquet")
+    with pytest.raises(ManifestError, match="without datacur metadata"):
+        write_report(tmp_path / "plain.parquet", tmp_path / "r.html")
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_missing_columns_are_named(tmp_path):
+    frame, metadata = manifest_frame(routes=2, frames=10)
+    write_manifest(frame.drop("target_speed", "brake"), tmp_path / "m.parquet", metadata)
+    with pytest.raises(ManifestError, match="target_speed, brake"):
+        write_report(tmp_path / "m.parquet", tmp_path / "r.html")
+
+
+def test_empty_manifest(tmp_path):
+    frame, metadata = manifest_frame(routes=2, frames=10)
+    write_manifest(frame.head(0), tmp_path / "m.parquet", metadata)
+    with pytest.raises(ManifestError, match="no rows"):
+        write_report(tmp_path / "m.parquet", tmp_path / "r.html")
+
+
+def test_unwritable_output_leaves_nothing(tmp_path):
+    manifest = write_test_manifest(tmp_path / "m.parquet", routes=2, frames=10)
+    with pytest.raises(OutputError, match="does not exist"):
+        write_report(manifest, tmp_path / "missing" / "r.html")
+    with pytest.raises(OutputError, match="it is a folder"):
+        write_report(manifest, tmp_path)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(OutputError):
+        write_report(manifest, tmp_path / "file" / "r.html")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "m.parquet"]
+
+
+def test_failure_keeps_an_existing_report(tmp_path):
+    manifest = write_test_manifest(tmp_path / "m.parquet", routes=2, frames=10)
+    out = tmp_path / "r.html"
+    out.write_text("previous")
+    (tmp_path / "bad.parquet").write_text("x")
+    with pytest.raises(ManifestError):
+        write_report(manifest, out, compare_path=tmp_path / "bad.parquet")
+    assert out.read_text() == "previous"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.parquet", "m.parquet", "r.html"]
+
+
+def test_a_manifest_with_only_invalid_frames(tmp_path):
+    frame, metadata = manifest_frame(routes=2, frames=10)
+    frame = frame.with_columns(pl.lit(False).alias("valid"), pl.lit("missing_file").alias("error_kind"))
+    write_manifest(frame, tmp_path / "m.parquet", new_metadata("pdm-lite", ["/d"], 4.0, [], []))
+    summary = write_report(tmp_path / "m.parquet", tmp_path / "r.html")
+    text = Path(summary.path).read_text(encoding="utf-8")
+    assert "no valid frames, so there are no labels" in text
+    assert "The metadata records no lineage." in text
