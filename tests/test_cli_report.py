@@ -1,0 +1,109 @@
+"""`datacur report` through click: every option, every bad input, exit codes and messages."""
+
+from __future__ import annotations
+
+import pytest
+from click.testing import CliRunner
+from test_report_aggregate import manifest_frame, write_test_manifest
+
+from datacur.cli import cli
+from datacur.filtering import filter_manifest_file
+from datacur.manifest import write_manifest
+
+
+def run(*args: str):
+    return CliRunner().invoke(cli, ["report", *args])
+
+
+@pytest.fixture(scope="module")
+def manifests(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli-report")
+    raw = write_test_manifest(folder / "raw.parquet", routes=6, frames=60)
+    filtered, _ = filter_manifest_file(raw, folder / "filtered.parquet")
+    return raw, filtered
+
+
+def test_default_output_beside_the_manifest(manifests):
+    raw, _ = manifests
+    result = run(str(raw))
+    assert result.exit_code == 0, result.output
+    out = raw.with_name("raw.report.html")
+    assert out.is_file()
+    assert result.output.startswith(f"wrote {out} (")
+    assert (
+        "360 frames, 6 sections (Overview, Routes, Scenarios, Speed labels, Label changes, Data problems)"
+        in result.output
+    )
+    assert result.output.count("\n") == 1  # one line; no progress line when stderr is not a terminal
+
+
+def test_output_option_and_compare(manifests, tmp_path):
+    raw, filtered = manifests
+    out = tmp_path / "custom.html"
+    result = run(str(raw), "--compare", str(filtered), "-o", str(out))
+    assert result.exit_code == 0, result.output
+    assert "7 sections" in result.output and "Before and after filtering" in result.output
+    assert f"wrote {out}" in result.output
+    assert '<section id="compare">' in out.read_text(encoding="utf-8")
+    long_form = tmp_path / "long.html"
+    assert run(str(raw), "--output", str(long_form)).exit_code == 0
+    assert long_form.is_file()
+
+
+def test_help_lists_the_options():
+    result = run("--help")
+    assert result.exit_code == 0
+    for option in ("--compare", "-o, --output", "MANIFEST"):
+        assert option in result.output
+
+
+@pytest.mark.parametrize("where", ["manifest", "compare"])
+def test_missing_file_is_a_usage_error(manifests, tmp_path, where):
+    raw, _ = manifests
+    args = (
+        [str(tmp_path / "nope.parquet")]
+        if where == "manifest"
+        else [str(raw), "--compare", str(tmp_path / "nope.parquet")]
+    )
+    result = run(*args)
+    assert result.exit_code == 2
+    assert "does not exist" in result.output
+    assert "Usage:" in result.output
+
+
+def test_folders_are_usage_errors(manifests, tmp_path):
+    raw, _ = manifests
+    assert run(str(tmp_path)).exit_code == 2
+    result = run(str(raw), "-o", str(tmp_path))
+    assert result.exit_code == 2
+    assert "is a directory" in result.output
+
+
+@pytest.mark.parametrize("where", ["manifest", "compare"])
+def test_not_a_manifest_exits_1_with_one_line(manifests, tmp_path, where):
+    raw, _ = manifests
+    bad = tmp_path / "bad.parquet"
+    bad.write_text("this is not parquet")
+    result = run(str(bad)) if where == "manifest" else run(str(raw), "--compare", str(bad))
+    assert result.exit_code == 1
+    assert result.output.startswith(f"error: {bad}: not a Parquet file")
+    assert result.output.count("\n") == 1
+    assert "Traceback" not in result.output
+
+
+def test_missing_columns_exit_1(tmp_path):
+    frame, metadata = manifest_frame(routes=2, frames=10)
+    write_manifest(frame.drop("speed"), tmp_path / "m.parquet", metadata)
+    result = run(str(tmp_path / "m.parquet"))
+    assert result.exit_code == 1
+    assert "needs column(s) speed" in result.output
+    assert result.output.count("\n") == 1
+
+
+def test_unwritable_output_exits_1(manifests, tmp_path):
+    raw, _ = manifests
+    result = run(str(raw), "-o", str(tmp_path / "no" / "such" / "report.html"))
+    assert result.exit_code == 1
+    assert result.output.startswith("error: cannot write")
+    assert result.output.count("\n") == 1
+    assert not (tmp_path / "no").exists()

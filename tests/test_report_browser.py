@@ -1,0 +1,127 @@
+"""The report rendered in real headless Chromium: sections laid out, every image decoded, nothing
+logged, nothing fetched, and a full-page screenshot that is not blank.
+
+Skips (saying why) only when no Chromium is installed; `make test` installs the Debian package.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from browser import find_chromium, inspect_page
+from click.testing import CliRunner
+
+from datacur.cli import cli
+from datacur.filtering import filter_manifest_file
+from datacur.indexing import index_dataset
+from datacur.synth import synthesize
+
+pytestmark = pytest.mark.skipif(
+    find_chromium() is None,
+    reason="chromium is not installed: `make test` installs it (apt-get install chromium); "
+    "without it the report cannot be checked in a browser",
+)
+
+SECTIONS = ["overview", "routes", "scenarios", "speed", "label-changes", "compare", "problems"]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("browser")
+    synthesize(folder / "data", routes=8, seed=5, faults=True, frames=(80, 160))
+    index_dataset([folder / "data"], folder / "raw.parquet", workers=1)
+    filter_manifest_file(folder / "raw.parquet", folder / "filtered.parquet")
+    out = folder / "report.html"
+    args = [
+        "report",
+        str(folder / "raw.parquet"),
+        "--compare",
+        str(folder / "filtered.parquet"),
+        "-o",
+        str(out),
+    ]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    return out
+
+
+@pytest.fixture(scope="module")
+def seen(report):
+    return inspect_page(report, report.with_suffix(".png"))
+
+
+def test_sections_render_in_order_with_headings(seen):
+    sections = seen.checks["sections"]
+    assert [s["id"] for s in sections] == SECTIONS
+    titles = [s["title"] for s in sections]
+    assert titles == [
+        "Overview",
+        "Routes",
+        "Scenarios",
+        "Speed labels",
+        "Label changes",
+        "Before and after filtering",
+        "Data problems",
+    ]
+    assert all(s["height"] > 150 for s in sections)
+    assert seen.checks["title"] == "datacur report: raw.parquet"
+
+
+def test_every_image_decodes_and_is_shown(seen, report):
+    images = seen.checks["images"]
+    assert len(images) == len(re.findall(r"<img ", report.read_text(encoding="utf-8")))
+    assert len(images) >= 15
+    for image in images:
+        assert image["error"] is None, image
+        assert image["width"] > 100 and image["height"] > 50, image
+        assert image["shown"] > 300, image  # laid out at a readable size
+
+
+def test_no_errors_no_network_no_script(seen):
+    assert seen.console_errors == []
+    assert seen.exceptions == []
+    assert seen.log_errors == []
+    assert seen.requests == []
+    assert seen.checks["scripts"] == 0
+
+
+def test_page_fits_the_window_and_reads(seen):
+    assert seen.checks["width"] <= 1280  # no horizontal scrolling at 1280 px
+    text = seen.checks["text"]
+    for phrase in (
+        "valid frames",
+        "Routes the tfpp policy would drop",
+        "What class 0 holds",
+        "Example routes",
+        "Why frames were kept",
+    ):
+        assert phrase in text
+
+
+def test_screenshot_is_the_whole_page_and_not_blank(seen):
+    from PIL import Image
+
+    with Image.open(seen.screenshot) as shot:
+        assert shot.width == 1280
+        assert shot.height == min(int(seen.checks["height"]), 16000)
+        small = shot.convert("RGB").resize((160, shot.height // 8))
+        colours = small.getcolors(maxcolors=1 << 16) or []
+        assert len(colours) > 50  # charts, text and cards, not a flat page
+        background = max(colours)[0] / (small.width * small.height)
+        assert background < 0.9
+
+
+def test_the_checks_catch_a_broken_image_and_a_console_error(report, tmp_path):
+    """The same checks fail on a page with an undecodable image and a script error."""
+    text = report.read_text(encoding="utf-8")
+    broken = re.sub(
+        r'src="data:image/svg\+xml;base64,[^"]*"', 'src="data:image/svg+xml;base64,PHN2Zz4="', text, count=1
+    )
+    broken = broken.replace("</body>", "<script>console.error('boom'); undefined_call();</script></body>")
+    (tmp_path / "broken.html").write_text(broken, encoding="utf-8")
+    seen = inspect_page(tmp_path / "broken.html", tmp_path / "broken.png")
+    assert seen.checks["images"][0]["error"] is not None
+    assert all(image["error"] is None for image in seen.checks["images"][1:])
+    assert seen.console_errors == ["boom"]
+    assert seen.exceptions and "undefined_call" in seen.exceptions[0]
