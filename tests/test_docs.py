@@ -5,18 +5,19 @@ from pathlib import Path
 
 import pytest
 
-from datacur.cli import cli
+from datacur.cli import COMMANDS, cli
 
 TOP = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("name", sorted(cli.commands))
+@pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_every_command_and_option_is_documented(name):
     page = TOP / "docs" / "commands" / f"{name}.md"
     assert page.is_file(), f"no docs page for `datacur {name}`"
     text = page.read_text()
     assert f"datacur {name}" in text
-    for param in cli.commands[name].params:
+    command = cli.get_command(None, name)
+    for param in command.params:
         for flag in param.opts + param.secondary_opts:
             if flag.startswith("-"):
                 assert flag in text, f"{flag} of `datacur {name}` is not in {page.name}"

@@ -1,7 +1,12 @@
-"""The `datacur` command line: a thin click layer over the library, with one error boundary."""
+"""The `datacur` command line: a thin click layer over the library, with one error boundary.
+
+Commands are imported on first use, so `datacur index` (and every worker process it spawns, which
+re-imports this module) does not pay for matplotlib or the other commands' libraries.
+"""
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
@@ -9,9 +14,27 @@ import click
 from datacur import __version__
 from datacur.errors import DatacurError
 
+#: command name -> (module, function) of its click command.
+COMMANDS = {
+    "index": ("datacur.cli.index", "index_command"),
+    "filter": ("datacur.cli.filter", "filter_command"),
+    "weights": ("datacur.cli.weights", "weights_command"),
+    "report": ("datacur.cli.report", "report_command"),
+    "synth": ("datacur.cli.synth", "synth_command"),
+}
+
 
 class _Group(click.Group):
-    """The error boundary: a DatacurError becomes one line on stderr and exit status 1."""
+    """Lazily loaded commands, and the error boundary: a DatacurError becomes one line and exit 1."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS:
+            return None
+        module, function = COMMANDS[name]
+        return getattr(importlib.import_module(module), function)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -28,20 +51,6 @@ class _Group(click.Group):
 @click.version_option(__version__, prog_name="datacur")
 def cli() -> None:
     """Curate end-to-end driving datasets: index, filter, weight, report."""
-
-
-def _register() -> None:
-    from datacur.cli.filter import filter_command
-    from datacur.cli.index import index_command
-    from datacur.cli.report import report_command
-    from datacur.cli.synth import synth_command
-    from datacur.cli.weights import weights_command
-
-    for command in (index_command, filter_command, weights_command, report_command, synth_command):
-        cli.add_command(command)
-
-
-_register()
 
 
 def main() -> None:
