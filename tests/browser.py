@@ -271,7 +271,11 @@ def _summarise(checks: dict, events: list[dict], url: str, screenshot: Path) -> 
                 " ".join(str(a.get("value", a.get("description"))) for a in params["args"])
             )
         elif method == "Runtime.exceptionThrown":
-            report.exceptions.append(json.dumps(params.get("exceptionDetails", {}))[:500])
+            details = params.get("exceptionDetails", {})
+            description = (details.get("exception") or {}).get("description") or details.get("text", "")
+            report.exceptions.append(
+                f"{description} at {details.get('url', '?')}:{details.get('lineNumber')}"
+            )
         elif method == "Log.entryAdded" and params.get("entry", {}).get("level") == "error":
             report.log_errors.append(params["entry"].get("text", ""))
         elif method == "Network.requestWillBeSent":

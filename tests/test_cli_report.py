@@ -7,6 +7,7 @@ from click.testing import CliRunner
 from test_report_aggregate import manifest_frame, write_test_manifest
 
 from datacur.cli import cli
+from datacur.cli.report import ProgressLine
 from datacur.filtering import filter_manifest_file
 from datacur.manifest import write_manifest
 
@@ -107,3 +108,23 @@ def test_unwritable_output_exits_1(manifests, tmp_path):
     assert result.output.startswith("error: cannot write")
     assert result.output.count("\n") == 1
     assert not (tmp_path / "no").exists()
+
+
+def test_progress_line_rewrites_one_line_and_clears_it(capsys):
+    line = ProgressLine()
+    line.enabled = True  # as on a terminal
+    line("reading raw.parquet")
+    line("routes")
+    line.close()
+    err = capsys.readouterr().err
+    assert err.startswith("\rreport: reading raw.parquet...")
+    assert "\rreport: routes..." + " " * (len("reading raw.parquet") - len("routes")) in err
+    assert err.endswith("\r") and "\n" not in err
+
+
+def test_progress_line_is_silent_off_a_terminal(capsys):
+    line = ProgressLine()
+    assert line.enabled is False  # pytest captures stderr: not a terminal
+    line("routes")
+    line.close()
+    assert capsys.readouterr().err == ""

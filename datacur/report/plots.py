@@ -128,8 +128,9 @@ def histogram(values: np.ndarray, xlabel: str, ylabel: str, bins: int = 30, widt
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", color=LIGHT, linewidth=0.8)
-    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MaxNLocator(integer=True))
+        axis.set_major_formatter(FuncFormatter(_thousands))
     return render(figure)
 
 
@@ -200,7 +201,9 @@ def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequen
     figure, ax = _figure(HALF, 3.0)
     positions = np.arange(len(classes))
     bars = ax.bar(positions, weights, color=BLUE, width=0.6, label="this manifest")
-    ax.bar_label(bars, [f"{w:.2f}" for w in weights], padding=2, fontsize=7.5, color=INK)
+    ax.bar_label(
+        bars, [f"{w:.2f}" if w < 100 else f"{w:,.0f}" for w in weights], padding=2, fontsize=7.5, color=INK
+    )
     if reference is not None:
         ax.scatter(
             positions,
@@ -216,9 +219,10 @@ def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequen
     ax.set_yscale("log")
     values = [*weights, *(reference or [])]
     low, high = min(values) / 1.6, max(values) * 1.8
-    ticks = [t * 10.0**e for e in range(-4, 6) for t in (1, 2, 5) if low <= t * 10.0**e <= high]
+    steps = (1, 2, 5) if high / low < 1e3 else (1,)
+    ticks = [t * 10.0**e for e in range(-6, 9) for t in steps if low <= t * 10.0**e <= high]
     ax.yaxis.set_major_locator(FixedLocator(ticks))
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}" if v < 1e4 else _thousands(v)))
     ax.yaxis.set_minor_locator(NullLocator())
     ax.set_ylim(low, high)
     ax.set_xticks(positions, class_labels(classes))

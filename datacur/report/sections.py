@@ -276,7 +276,7 @@ def speed_section(ctx: Context) -> Section:
             share(r["hard_share"]),
             f"{r['two_hot']:,.1f}",
             share(r["two_hot_share"]),
-            f"{weights['weights'][r['class']]:.2f}" if weights else "–",
+            f"{weights['weights'][r['class']]:,.2f}" if weights else "–",
         ]
         for r in histograms.iter_rows(named=True)
     ]
@@ -317,7 +317,8 @@ def _skew(weights: dict | None) -> str:
     if not weights:
         return "–"
     values = np.asarray(weights["weights"], dtype=float)
-    return f"{values.max() / values.min():,.1f}×"
+    ratio = values.max() / values.min()
+    return f"{ratio:,.1f}×" if ratio < 100 else f"{ratio:,.0f}×"
 
 
 def _class_zero(zero: dict) -> str:
