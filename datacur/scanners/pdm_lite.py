@@ -122,19 +122,20 @@ class PdmLiteScanner:
         return [Path(path) for path in find_folders(root, _is_route_folder)]
 
     def fingerprint(self, route_dir: Path) -> str:
-        """Names, sizes and mtimes of the files a scan reads, and the names of all frame files."""
+        """The file names of every sensor folder, and size and mtime of each measurements file and results."""
         digest = hashlib.blake2b(digest_size=16)
-        for folder, suffix, _ in SENSOR_FOLDERS:
-            names = sorted(list_frames(os.path.join(route_dir, folder), suffix).values())
+        for folder, _, _ in SENSOR_FOLDERS:
+            names = sorted(_names(route_dir, folder))
             digest.update(f"{folder}:{','.join(names)}\n".encode())
-        for path in [
-            os.path.join(route_dir, "measurements", n) for n in _names(route_dir, "measurements")
-        ] + [os.path.join(route_dir, RESULTS)]:
-            try:
-                stat = os.stat(path)
-                digest.update(f"{path}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
-            except OSError:
-                digest.update(f"{path}:absent\n".encode())
+            if folder == "measurements":
+                for name in names:
+                    stat = os.stat(f"{route_dir}/{folder}/{name}")
+                    digest.update(f"{name}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
+        try:
+            stat = os.stat(os.path.join(route_dir, RESULTS))
+            digest.update(f"{RESULTS}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
+        except OSError:
+            digest.update(f"{RESULTS}:absent\n".encode())
         return digest.hexdigest()
 
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
@@ -164,7 +165,7 @@ class PdmLiteScanner:
                 errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
                 continue
             try:
-                measurements = read_gzip_json(os.path.join(route_dir, "measurements", file_name))
+                measurements = read_gzip_json(f"{route_dir}/measurements/{file_name}")
             except FrameFileError as error:
                 parsed.append({})
                 errors.append((error.kind, f"measurements/{file_name}: {error}"))

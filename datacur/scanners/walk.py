@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Callable
 from pathlib import Path
 
 #: How deep detection looks for a route folder (<root>/<set>/<scenario>/<route> is depth 3).
 DETECT_DEPTH = 4
-FRAME_NAME = re.compile(r"^(\d+)\.")
 
 
 def find_folders(
@@ -49,15 +47,14 @@ def find_folders(
 
 
 def list_frames(folder: str, suffix: str) -> dict[int, str]:
-    """Frame index -> file name for the files of `folder` ending in `suffix` (empty if no folder)."""
+    """Frame index -> file name for the files of `folder` named `<digits><suffix>` (empty if no folder)."""
     try:
         entries = os.listdir(folder)
     except (FileNotFoundError, NotADirectoryError):
         return {}
-    frames = {}
-    for name in entries:
-        if name.endswith(suffix):
-            match = FRAME_NAME.match(name)
-            if match and name[: match.end() - 1].isdigit():
-                frames[int(match.group(1))] = name
-    return frames
+    cut = -len(suffix)
+    return {
+        int(name[:cut]): name
+        for name in entries
+        if name.endswith(suffix) and name[:cut].isdecimal() and name.isascii()
+    }
