@@ -310,3 +310,30 @@ def test_simulation_invariants(seed, frames):
     standing = np.flatnonzero(np.diff(drive.s) == 0) + 1
     np.testing.assert_array_equal(pose.route[standing], pose.route[standing - 1])
     assert np.all(np.isfinite(pose.x) & np.isfinite(pose.theta))
+
+
+def test_adding_routes_leaves_the_first_ones_unchanged(tmp_path):
+    few = synthesize(tmp_path / "few", routes=3, seed=6, faults=False, frames=(20, 40), sensors=("boxes",))
+    more = synthesize(tmp_path / "more", routes=6, seed=6, faults=False, frames=(20, 40), sensors=("boxes",))
+    assert more.routes[:3] == few.routes
+    for route in few.routes:
+        assert _tree(tmp_path / "few" / route.route) == _tree(tmp_path / "more" / route.route)
+
+
+def test_waiting_and_creeping_look_like_the_real_expert(dataset):
+    root, summary = dataset
+    creeping = waiting = 0
+    for route in summary.routes:
+        frames = _measurements(root, route.route)
+        for frame in frames:
+            standing = frame["speed"] < 0.1
+            if standing and not frame["brake"] and 0.0 < frame["target_speed"] <= 4.0:
+                creeping += 1  # the real sample's case: standing, small target, no brake
+            if standing and frame["brake"]:
+                waiting += 1
+                assert frame["throttle"] == 0.0 and frame["control_brake"]
+            if frame["light_hazard"] or frame["stop_sign_hazard"]:
+                assert frame["brake"]
+            if frame["vehicle_hazard"]:
+                assert frame["vehicle_affecting_id"] is not None
+    assert waiting > 0.25 * summary.frames and creeping > 0.002 * summary.frames

@@ -138,7 +138,7 @@ def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -
     out_brake, out_wait, out_creep = (np.zeros(frames, bool) for _ in range(3))
     out_hazard, out_event, out_follow = (np.zeros(frames, np.int16) for _ in range(3))
     s, v = start_s, 0.0
-    ev, wait_left, creep_left, creep_speed = 0, -1, 0, 0.0
+    ev, wait_left, creep_left, creep_speed, creep_event = 0, -1, 0, 0.0, -1
     fi = 0
     for t in range(frames):
         target = cruise[min(int(s / DS), n_grid - 1)]
@@ -154,7 +154,7 @@ def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -
             target = min(target, creep_speed)
             creep_left -= 1
             creeping = True
-        d = 1e9
+        d, current = 1e9, ev
         if ev < len(events):
             event = events[ev]
             d = event.s - s
@@ -163,14 +163,17 @@ def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -
                 wait_left -= 1
                 if wait_left < 0:
                     ev += 1
-                    creep_left, creep_speed = event.creep, event.creep_speed
+                    creep_left, creep_speed, creep_event = event.creep, event.creep_speed, current
             elif d - STOP_GAP < v * v / (2 * A_BRAKE) + 3.0:
                 brake, hazard, target = True, event.kind, 0.0
             elif d < 60.0:
                 target = min(target, float(np.sqrt(2 * A_PLAN * (d - 3.0))) + 0.5)
         out_s[t], out_v[t], out_ts[t] = s, v, target
         out_brake[t], out_hazard[t], out_wait[t], out_creep[t] = brake, hazard, waiting, creeping
-        out_event[t] = ev if ev < len(events) and d < 80.0 else -1
+        if creeping and not brake:
+            out_event[t] = creep_event  # the car or walker that was waited for is still ahead
+        else:
+            out_event[t] = current if current < len(events) and d < 80.0 else -1
         out_follow[t] = follow
         if brake and not waiting:
             remaining = d - STOP_GAP

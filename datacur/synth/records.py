@@ -60,9 +60,13 @@ class _Actors:
             visible = sim.drive.event == index
             s = np.full(n, event.s + ahead)
             lateral = np.full(n, right)
+            speed = np.zeros(n)
             if event.kind == WALKER:
                 lateral = np.where(sim.drive.waiting & visible, 0.0, 3.5)  # on the road, else at the kerb
-            self._add(event.kind, event.actor_id, event.type_id, s, lateral, visible, 0.0)
+            if event.kind == VEHICLE:  # the queue moves off: the car keeps its gap while the ego creeps
+                s = np.maximum(s, sim.drive.s + ahead)
+                speed = np.where(sim.drive.creeping & visible, sim.drive.speed, 0.0)
+            self._add(event.kind, event.actor_id, event.type_id, s, lateral, visible, speed)
         for index, follow in enumerate(sim.road.follows):
             visible = sim.drive.follow == index
             s = sim.drive.s + 5.0 + 1.5 * sim.drive.speed
