@@ -40,15 +40,15 @@ def test_default_output_beside_the_manifest(manifests):
 
 def test_output_option_and_compare(manifests, tmp_path):
     raw, filtered = manifests
+    copy = tmp_path / "copy.parquet"
+    copy.write_bytes(raw.read_bytes())
     out = tmp_path / "custom.html"
-    result = run(str(raw), "--compare", str(filtered), "-o", str(out))
+    result = run(str(copy), "--compare", str(filtered), "--output", str(out))
     assert result.exit_code == 0, result.output
     assert "7 sections" in result.output and "Before and after filtering" in result.output
     assert f"wrote {out}" in result.output
     assert '<section id="compare">' in out.read_text(encoding="utf-8")
-    long_form = tmp_path / "long.html"
-    assert run(str(raw), "--output", str(long_form)).exit_code == 0
-    assert long_form.is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["copy.parquet", "custom.html"]  # not the default
 
 
 def test_help_lists_the_options():

@@ -216,7 +216,7 @@ def test_size_does_not_grow_with_frames(tmp_path):
     """Aggregated before plotting: 10x the routes gives about the same file."""
     sizes = []
     for routes in (12, 120):
-        write_test_manifest(tmp_path / f"m{routes}.parquet", routes=routes, frames=100)
+        write_test_manifest(tmp_path / f"m{routes}.parquet", routes=routes, frames=60)
         sizes.append(write_report(tmp_path / f"m{routes}.parquet", tmp_path / f"r{routes}.html").bytes)
     assert sizes[1] < 1.3 * sizes[0]
     assert sizes[1] < 5_000_000

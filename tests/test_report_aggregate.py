@@ -144,11 +144,11 @@ def sample():
 
 
 def test_status_group():
-    assert aggregate.status_group("Perfect") == "Perfect"
-    assert aggregate.status_group("Completed") == "Completed"
-    assert aggregate.status_group("Failed - Agent timed out") == "Failed"
-    assert aggregate.status_group(None) == "no results"
-    assert aggregate.status_group("Something else") == "other"
+    statuses = pl.Series(
+        ["Perfect", "Completed", "Failed - Agent timed out", "Failed", None, "Something else"]
+    )
+    groups = pl.select(aggregate.status_group(pl.lit(statuses))).to_series().to_list()
+    assert groups == ["Perfect", "Completed", "Failed", "Failed", "no results", "other"]
 
 
 def test_overview_counts(sample):

@@ -117,7 +117,8 @@ def _label_changes(frame: pl.DataFrame, parameters: dict) -> tuple[pl.Series | N
         f"A frame is a label change when its effective target speed (0 while braking) changes by more than "
         f"{parameters['speed_threshold']} m/s, or the angle to any of its first {parameters['checkpoints']} path "
         f"checkpoints by more than {parameters['angle_threshold']}°, against the previous frame (the paper's "
-        "heuristic, as datacur filter applies it). The filter keeps all of them."
+        "heuristic, as datacur filter applies it). The paper's recipe keeps every label change that passes "
+        "its other filters, and a random share of the other frames (keep_random, 14% by default)."
     )
 
 
@@ -134,9 +135,9 @@ def build_context(
         other, other_metadata = load(compare_path)
     say("routes")
     routes = aggregate.route_table(frame, metadata)
-    say("label changes")
+    say("label-change test")
     label_change, note = _label_changes(frame, label_change_parameters(other_metadata or metadata))
-    kept = filter_sections.kept_flags(frame, other)
+    kept = changes.kept_in(frame, other) if other is not None else changes.kept_column(frame)
     return Context(
         path=str(path),
         frame=frame,

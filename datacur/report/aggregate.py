@@ -55,13 +55,17 @@ _TOWN = re.compile(r"(Town\d+(?:HD)?)")
 _NO_RESULTS = "no results"
 
 
-def status_group(status: str | None) -> str:
-    """Perfect / Completed / Failed / no results: the colour family of a route status."""
-    if status is None:
-        return _NO_RESULTS
-    if status.startswith("Failed"):
-        return "Failed"
-    return status if status in ("Perfect", "Completed") else "other"
+def status_group(status: pl.Expr) -> pl.Expr:
+    """Perfect / Completed / Failed / no results / other: the colour family of a route status."""
+    return (
+        pl.when(status.is_null())
+        .then(pl.lit(_NO_RESULTS))
+        .when(status.str.starts_with("Failed"))
+        .then(pl.lit("Failed"))
+        .when(status.is_in(["Perfect", "Completed"]))
+        .then(status)
+        .otherwise(pl.lit("other"))
+    )
 
 
 def disk_bytes(frame: pl.DataFrame, metadata: dict) -> int | None:
@@ -174,17 +178,12 @@ def route_table(frame: pl.DataFrame, metadata: dict) -> pl.DataFrame:
         pl.col("frames_in_manifest").fill_null(0),
         pl.col("valid_in_manifest").fill_null(0),
         pl.col("failed_folder").fill_null(False),
-        pl.coalesce("scenario", pl.col("route").map_elements(_scenario_of, pl.String)).alias("scenario"),
+        pl.coalesce("scenario", pl.col("route").str.split("/").list.get(-2, null_on_oob=True)).alias(
+            "scenario"
+        ),
         pl.coalesce("town", pl.col("route").str.extract(_TOWN.pattern, 1)).alias("town"),
     )
-    return table.with_columns(
-        pl.col("status").map_elements(status_group, pl.String, skip_nulls=False).alias("status_group")
-    ).sort(keys)
-
-
-def _scenario_of(route: str) -> str | None:
-    parent = PurePosixPath(route).parent.name
-    return parent or None
+    return table.with_columns(status_group(pl.col("status")).alias("status_group")).sort(keys)
 
 
 def _metadata_routes(metadata: dict, keys: list[str]) -> pl.DataFrame | None:

@@ -57,18 +57,18 @@ def timeline(
     frame: pl.DataFrame, route: dict, label_change: pl.Series, kept: pl.Series | None
 ) -> pl.DataFrame:
     """One route in frame order: effective target speed, checkpoint angle, label_change and kept flags."""
-    columns = [effective_target_speed(), label_change.alias("label_change")]
-    if "checkpoints" in frame.columns:
-        columns.append(checkpoint_angle(dtype=frame.schema["checkpoints"]))
-    else:
-        columns.append(pl.lit(None, pl.Float64).alias("checkpoint_angle"))
-    columns.append(kept.alias("kept") if kept is not None else pl.lit(None, pl.Boolean).alias("kept"))
-    selected = frame.with_columns(columns)
-    for key, value in route.items():
-        selected = selected.filter(pl.col(key) == value)
-    return selected.select(
-        "frame", "valid", "effective_target_speed", "checkpoint_angle", "label_change", "kept"
-    ).sort("frame")
+    rows = frame.select(pl.all_horizontal(pl.col(key) == value for key, value in route.items())).to_series()
+    selected = frame.filter(rows).with_columns(
+        label_change.filter(rows).alias("label_change"),
+        kept.filter(rows).alias("kept") if kept is not None else pl.lit(None, pl.Boolean).alias("kept"),
+    )
+    angle = (
+        checkpoint_angle(dtype=frame.schema["checkpoints"])
+        if "checkpoints" in frame.columns
+        else pl.lit(None, pl.Float64).alias("checkpoint_angle")
+    )
+    columns = ["frame", "valid", "effective_target_speed", "checkpoint_angle", "label_change", "kept"]
+    return selected.with_columns(effective_target_speed(), angle).select(columns).sort("frame")
 
 
 # --- base vs filtered ---------------------------------------------------------------------------

@@ -267,8 +267,3 @@ _ERROR_TEXT = (
     "the frame; bad_gzip / bad_json: an unreadable file; bad_fields: a label value missing or out of range) "
     "and an error message with the file it concerns. Invalid frames are never kept by the filter."
 )
-
-
-def kept_flags(frame: pl.DataFrame, other: pl.DataFrame | None) -> pl.Series | None:
-    """kept per row of `frame`: from the compared manifest, else the frame's own (see changes.kept_column)."""
-    return changes.kept_in(frame, other) if other is not None else changes.kept_column(frame)
