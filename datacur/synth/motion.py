@@ -195,7 +195,7 @@ def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -
     return Drive(out_s, out_v, out_ts, out_brake, out_hazard, out_event, out_follow, out_wait, out_creep)
 
 
-def sample(road: Road, values: np.ndarray, s: np.ndarray) -> np.ndarray:
+def sample(values: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Linear interpolation of a per-sample road array at path positions `s` (metres)."""
     return np.interp(s, np.arange(len(values)) * DS, values)
 
@@ -236,12 +236,12 @@ def pose(road: Road, motion: Drive, route_end: float, wobble: tuple[np.ndarray, 
     arg = 2 * np.pi * s[:, None] / wavelength[None, :] + phase[None, :]
     error = (amplitude * np.sin(arg)).sum(axis=1)
     error_slope = (amplitude * 2 * np.pi / wavelength * np.cos(arg)).sum(axis=1)
-    shift = sample(road, road.shift, s)
+    shift = sample(road.shift, s)
     shift_slope = np.gradient(road.shift, DS)
     lateral = error + shift
-    slope = error_slope + sample(road, shift_slope, s)
-    heading = sample(road, np.unwrap(road.heading), s)
-    px, py = sample(road, road.x, s), sample(road, road.y, s)
+    slope = error_slope + sample(shift_slope, s)
+    heading = sample(road.heading, s)
+    px, py = sample(road.x, s), sample(road.y, s)
     ex, ey = px - np.sin(heading) * lateral, py + np.cos(heading) * lateral
     theta = heading + np.arctan(slope)
 
@@ -261,11 +261,11 @@ def pose(road: Road, motion: Drive, route_end: float, wobble: tuple[np.ndarray, 
 
     lookahead = np.clip(4.0 + 0.45 * motion.speed, 4.0, 11.0)
     a_s = np.minimum(s + lookahead, route_end)
-    a_h = sample(road, road.heading, a_s)
-    a_shift = sample(road, road.shift, a_s)
+    a_h = sample(road.heading, a_s)
+    a_shift = sample(road.shift, a_s)
     aim = to_ego(
-        sample(road, road.x, a_s) - np.sin(a_h) * a_shift,
-        sample(road, road.y, a_s) + np.cos(a_h) * a_shift,
+        sample(road.x, a_s) - np.sin(a_h) * a_shift,
+        sample(road.y, a_s) + np.cos(a_h) * a_shift,
         ex,
         ey,
         theta,
@@ -275,10 +275,7 @@ def pose(road: Road, motion: Drive, route_end: float, wobble: tuple[np.ndarray, 
     options = np.append(road.target_options[road.targets < route_end], 4)
     nxt = np.minimum(np.searchsorted(targets, s + 3.0), len(targets) - 1)
     nxt2 = np.minimum(nxt + 1, len(targets) - 1)
-    tp = [
-        to_ego(sample(road, road.x, targets[i]), sample(road, road.y, targets[i]), ex, ey, theta)
-        for i in (nxt, nxt2)
-    ]
+    tp = [to_ego(sample(road.x, targets[i]), sample(road.y, targets[i]), ex, ey, theta) for i in (nxt, nxt2)]
     changed = (np.abs(np.where(beyond, 0.0, wshift)).max(axis=1) > 0.01) | (np.abs(shift) > 0.01)
     return Pose(
         x=ex,

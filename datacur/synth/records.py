@@ -39,9 +39,9 @@ def _matrix(x, y, z, yaw) -> list[list[float]]:
 def _world(sim: Simulation, s, right):
     """World position and heading of the point `right` metres right of the path at `s`."""
     road = sim.road
-    heading = sample(road, np.unwrap(road.heading), s)
-    x = sample(road, road.x, s) - np.sin(heading) * right
-    y = sample(road, road.y, s) + np.cos(heading) * right
+    heading = sample(road.heading, s)
+    x = sample(road.x, s) - np.sin(heading) * right
+    y = sample(road.y, s) + np.cos(heading) * right
     return x, y, heading
 
 
@@ -49,11 +49,8 @@ class _Actors:
     """Actors of a route with per-frame world poses, ego-frame positions and visibility."""
 
     def __init__(self, sim: Simulation, rng: np.random.Generator):
-        self.sim = sim
-        self.rng = rng
         self.items: list[dict] = []
         n = len(sim.drive.s)
-        self.frames = n
         ego = sim.pose
         for index, event in enumerate(sim.road.events):
             ahead, right = ACTOR_OFFSET[event.kind]

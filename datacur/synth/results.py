@@ -4,23 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from datacur.scanners.pdm_lite_schema import INFRACTION_KINDS
 from datacur.synth.motion import DT
 from datacur.synth.routes import RouteSpec, Simulation
 
-INFRACTION_KINDS = (
-    "collisions_layout",
-    "collisions_pedestrian",
-    "collisions_vehicle",
-    "red_light",
-    "stop_infraction",
-    "outside_route_lanes",
-    "min_speed_infractions",
-    "yield_emergency_vehicle_infractions",
-    "scenario_timeouts",
-    "route_dev",
-    "vehicle_blocked",
-    "route_timeout",
-)
 PENALTY = {
     "collisions_vehicle": 0.6,
     "collisions_layout": 0.65,

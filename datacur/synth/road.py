@@ -189,13 +189,13 @@ def _walker(b: _Builder, s: float, wait: tuple[int, int]) -> None:
     b.events.append(Event(s, WALKER, frames, creep, rng.uniform(1.0, 3.0), b.next_actor(), walker))
 
 
-def _special(b: _Builder, special: str, at: float, limit: float) -> np.ndarray | None:
-    """The scenario's own hazard near path position `at`; returns the bypass shift centre if any."""
+def _special(b: _Builder, special: str, at: float, limit: float) -> float | None:
+    """The scenario's own hazard near path position `at`; returns where an obstacle is bypassed."""
     rng = b.rng
     if special == "obstacle":
         kind = str(rng.choice(OBSTACLE_TYPES))
         b.events.append(Event(at - 8.0, OBSTACLE, int(rng.integers(30, 150)), 0, 0.0, b.next_actor(), kind))
-        return np.array([at])
+        return at
     if special == "walker":
         _walker(b, at, (10, 50))
     elif special == "cut_in":
@@ -212,17 +212,16 @@ def build_road(
 ) -> Road:
     """A random road at least `length` metres long in environment `env`, with its hazards."""
     b = _Builder(rng)
-    limit = float(rng.choice(env.limits, p=np.array(env.limit_weights) / sum(env.limit_weights)))
+    weights = np.array(env.limit_weights) / sum(env.limit_weights)
+    limit = float(rng.choice(env.limits, p=weights))
     b.add(rng.uniform(20.0, 40.0), 0.0, limit, False)
-    bypass = None
+    special_pending, bypass = True, None
     while b.length < length:
         if rng.random() < 0.35:
-            limit = float(rng.choice(env.limits, p=np.array(env.limit_weights) / sum(env.limit_weights)))
+            limit = float(rng.choice(env.limits, p=weights))
         _segment(b, env, limit)
-        if bypass is None and b.length > special_at:
-            bypass = _special(b, special, special_at, limit)
-            if bypass is None:
-                bypass = np.array([])
+        if special_pending and b.length > special_at:
+            bypass, special_pending = _special(b, special, special_at, limit), False
         if rng.random() < env.p_junction:
             _junction(b, env, limit)
     curvature = _smooth(np.concatenate(b.curvature), int(6.0 / DS))
@@ -233,11 +232,10 @@ def build_road(
     )
     shift = np.zeros_like(x)
     cap = np.minimum(limit_arr, MAX_TARGET)
-    if bypass is not None and len(bypass):
+    if bypass is not None:
         grid = np.arange(len(x)) * DS
-        centre = bypass[0]
-        ramp_in = np.clip((grid - (centre - 7.0)) / 15.0, 0, 1)
-        ramp_out = np.clip(((centre + 40.0) - grid) / 15.0, 0, 1)
+        ramp_in = np.clip((grid - (bypass - 7.0)) / 15.0, 0, 1)
+        ramp_out = np.clip(((bypass + 40.0) - grid) / 15.0, 0, 1)
         profile = np.minimum(ramp_in, ramp_out)
         shift = -3.3 * (0.5 - 0.5 * np.cos(np.pi * profile))  # to the left
         cap = np.where(profile > 0, np.minimum(cap, rng.uniform(4.5, 6.5)), cap)

@@ -10,20 +10,12 @@ from pathlib import Path
 
 import orjson
 
+from datacur.scanners.pdm_lite_schema import SENSOR_FOLDERS
+
+#: Every folder a route may have (the scanner's list), in the order the summary lists them.
+ALL_FOLDERS = tuple(folder for folder, _, _ in SENSOR_FOLDERS)
 #: Sensor folders besides measurements/ and boxes/, with their file suffix.
-SENSOR_SUFFIX = {
-    "rgb": ".jpg",
-    "rgb_augmented": ".jpg",
-    "semantics": ".png",
-    "semantics_augmented": ".png",
-    "depth": ".png",
-    "depth_augmented": ".png",
-    "bev_semantics": ".png",
-    "bev_semantics_augmented": ".png",
-    "lidar": ".laz",
-}
-#: Every folder a route may have, in the order the summary lists them.
-ALL_FOLDERS = ("measurements", "boxes", *SENSOR_SUFFIX)
+SENSOR_SUFFIX = {folder: suffix for folder, suffix, _ in SENSOR_FOLDERS if suffix != ".json.gz"}
 
 
 def _png() -> bytes:
