@@ -8,7 +8,6 @@ those (plots), and HTML composed with the stdlib (html); sections live in sectio
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,6 +18,7 @@ import polars as pl
 import pyarrow.parquet as pq
 
 from datacur import __version__
+from datacur.atomic import write_bytes_atomically
 from datacur.errors import ManifestError, OutputError
 from datacur.filters.label_change import label_change_mask, label_columns
 from datacur.manifest import read_manifest, read_metadata, require_columns
@@ -177,23 +177,6 @@ def render_report(ctx: Context, progress: Progress | None = None) -> tuple[str, 
     return page(f"datacur report: {name}", subtitle, built, footer), [s.title for s in built]
 
 
-def write_text_atomically(text: str, path: Path) -> int:
-    """Write `text` to `path` via a temp file in the same folder and os.replace; returns the bytes written."""
-    data = text.encode("utf-8")
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, path)
-    except OSError as error:
-        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-    return len(data)
-
-
 def write_report(
     manifest_path: str | os.PathLike,
     out_path: str | os.PathLike,
@@ -219,7 +202,7 @@ def write_report(
     text, titles = render_report(ctx, progress)
     if progress:
         progress(f"writing {out.name}")
-    written = write_text_atomically(text, out)
+    written = write_bytes_atomically(text.encode("utf-8"), out)
     return ReportSummary(
         path=out,
         bytes=written,
