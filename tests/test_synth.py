@@ -95,7 +95,7 @@ def test_boxes_have_the_real_keys(tmp_path):
     sample = {
         box["class"]: box for box in json.loads((SAMPLES / "boxes_real_frame_partial.json").read_text())
     }
-    classes = set()
+    classes, states = set(), set()
     for route in summary.routes:
         for path in sorted((root / route.route / "boxes").glob("*.json.gz")):
             boxes = _load(path)
@@ -108,7 +108,9 @@ def test_boxes_have_the_real_keys(tmp_path):
                     assert list(box) == list(sample["car"])
                 if box["class"] == "traffic_light":
                     assert {"state", "affects_ego"} <= set(box)
+                    states.add(box["state"])
     assert classes <= {"car", "walker", "static", "traffic_light", "stop_sign"}
+    assert states == {"Red", "Green"}  # red while the ego stops for it, green once it drives on
     assert {"car", "traffic_light"} <= classes
 
 

@@ -10,6 +10,7 @@ World coordinates follow CARLA: x forward at yaw 0, y to the right, yaw in radia
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,7 +148,7 @@ def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -
             fi += 1
         if fi < len(follows) and follows[fi].s0 <= s:
             lead = follows[fi]
-            lead_speed = lead.speed * (1.0 + 0.25 * np.sin(0.35 * t + lead.phase))
+            lead_speed = lead.speed * (1.0 + 0.25 * math.sin(0.35 * t + lead.phase))
             target = min(target, lead_speed)
             follow = fi
         if creep_left > 0:
@@ -167,7 +168,7 @@ def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -
             elif d - STOP_GAP < v * v / (2 * A_BRAKE) + 3.0:
                 brake, hazard, target = True, event.kind, 0.0
             elif d < 60.0:
-                target = min(target, float(np.sqrt(2 * A_PLAN * (d - 3.0))) + 0.5)
+                target = min(target, math.sqrt(max(2 * A_PLAN * (d - 3.0), 0.0)) + 0.5)
         out_s[t], out_v[t], out_ts[t] = s, v, target
         out_brake[t], out_hazard[t], out_wait[t], out_creep[t] = brake, hazard, waiting, creeping
         if creeping and not brake:

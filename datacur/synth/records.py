@@ -52,18 +52,24 @@ class _Actors:
         self.items: list[dict] = []
         n = len(sim.drive.s)
         ego = sim.pose
+        frames = np.arange(n)
         for index, event in enumerate(sim.road.events):
             ahead, right = ACTOR_OFFSET[event.kind]
-            visible = sim.drive.event == index
+            active = sim.drive.event == index  # approaching, waiting for or creeping behind it
             s = np.full(n, event.s + ahead)
+            pending = frames <= (np.flatnonzero(active).max() if active.any() else -1)
+            # static actors stay in view until the ego has passed them; a moving car only while active
+            seen = (frames >= np.argmax(active)) & active.any()
+            visible = active | (seen & (sim.drive.s < s + 15.0))
             lateral = np.full(n, right)
             speed = np.zeros(n)
             if event.kind == WALKER:
                 lateral = np.where(sim.drive.waiting & visible, 0.0, 3.5)  # on the road, else at the kerb
             if event.kind == VEHICLE:  # the queue moves off: the car keeps its gap while the ego creeps
                 s = np.maximum(s, sim.drive.s + ahead)
-                speed = np.where(sim.drive.creeping & visible, sim.drive.speed, 0.0)
-            self._add(event.kind, event.actor_id, event.type_id, s, lateral, visible, speed)
+                speed = np.where(sim.drive.creeping & active, sim.drive.speed, 0.0)
+                visible = active
+            self._add(event.kind, event.actor_id, event.type_id, s, lateral, visible, speed, pending)
         for index, follow in enumerate(sim.road.follows):
             visible = sim.drive.follow == index
             s = sim.drive.s + 5.0 + 1.5 * sim.drive.speed
@@ -85,20 +91,22 @@ class _Actors:
             item["rows"] = list(zip(ex.tolist(), ey.tolist(), item["ego"][2].tolist(), item["distance"].tolist(),
                                     x.tolist(), y.tolist(), yaw.tolist(), item["speed"].tolist(), strict=True))  # fmt: skip
 
-    def _add(self, kind, actor_id, type_id, s, lateral, visible, speed) -> None:
+    def _add(self, kind, actor_id, type_id, s, lateral, visible, speed, pending=None) -> None:
+        """One actor; `pending` (traffic lights) is true while the ego still has to stop for it."""
         speed = np.broadcast_to(np.asarray(speed, float), s.shape)
+        red = np.zeros(s.shape, bool) if pending is None else pending
         self.items.append(dict(kind=kind, id=int(actor_id), type_id=type_id, s=s, lateral=lateral,
-                               visible=np.asarray(visible, bool), speed=speed))  # fmt: skip
+                               visible=np.asarray(visible, bool), speed=speed, red=red.tolist()))  # fmt: skip
 
 
-def _box(item: dict, t: int, ego_z: float, red: bool) -> dict:
+def _box(item: dict, t: int, ego_z: float) -> dict:
     ex, ey, yaw, distance, wx, wy, wyaw, speed = item["rows"][t]
     kind = item["kind"]
     points = int(max(0.0, 4000.0 / (distance + 2.0) ** 1.6))
     common = {"extent": CAR_EXTENT, "position": [ex, ey, 0.0], "yaw": yaw}
     if kind == RED_LIGHT:
         return {"class": "traffic_light", "extent": [0.5, 0.5, 1.5], "position": [ex, ey, 3.0], "yaw": yaw,
-                "distance": distance, "state": "Red" if red else "Green", "id": item["id"], "affects_ego": True}  # fmt: skip
+                "distance": distance, "state": "Red" if item["red"][t] else "Green", "id": item["id"], "affects_ego": True}  # fmt: skip
     if kind == STOP_SIGN:
         return {"class": "stop_sign", "extent": [0.4, 0.4, 1.2], "position": [ex, ey, 1.2], "yaw": yaw,
                 "distance": distance, "id": item["id"], "affects_ego": True}  # fmt: skip
@@ -150,7 +158,7 @@ def frame_records(
         "changed": ego.changed_route.tolist(), "steer": steer.tolist(), "throttle": throttle.tolist(),
         "brake": drive.brake.tolist(), "control_brake": control_brake.tolist(),
         "junction": road.junction[grid].tolist(), "hazard": drive.hazard.tolist(), "angle": angle.tolist(),
-        "event": drive.event.tolist(), "follow": drive.follow.tolist(), "waiting": drive.waiting.tolist(),
+        "event": drive.event.tolist(), "follow": drive.follow.tolist(),
     }  # fmt: skip
     route = ego.route.tolist()
     original = ego.route_original.tolist()
@@ -205,9 +213,8 @@ def frame_records(
             "distance": -1, "speed": cols["speed"][t], "brake": 1.0 if cols["brake"][t] else 0.0, "id": ego_id,
             "matrix": measurements[-1]["ego_matrix"],
         }]  # fmt: skip
-        red = cols["waiting"][t] or cols["brake"][t]
         for item in actors.items:
             if item["show"][t]:
-                frame_boxes.append(_box(item, t, ego_z, red))
+                frame_boxes.append(_box(item, t, ego_z))
         boxes.append(frame_boxes)
     return measurements, boxes
