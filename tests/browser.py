@@ -12,6 +12,7 @@ import base64
 import json
 import os
 import shutil
+import signal
 import socket
 import struct
 import subprocess
@@ -193,6 +194,7 @@ def _start(executable: str, profile: Path) -> tuple[subprocess.Popen, str]:
         [executable, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group, so that _stop ends the helper processes too
     )
     port_file = profile / "DevToolsActivePort"
     deadline = time.monotonic() + 60
@@ -214,13 +216,28 @@ def _start(executable: str, profile: Path) -> tuple[subprocess.Popen, str]:
     raise RuntimeError("chromium has no page target")
 
 
+def _stop(process: subprocess.Popen) -> None:
+    """End Chromium and every process of its group."""
+    for sig, wait in ((signal.SIGTERM, 10), (signal.SIGKILL, None)):
+        try:
+            os.killpg(process.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            process.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
 def inspect_page(path: Path, screenshot: Path, width: int = 1280, max_height: int = 16000) -> PageReport:
     """Load `path` in headless Chromium, run PAGE_CHECKS, and save a full-page PNG to `screenshot`."""
     executable = find_chromium()
     if executable is None:
         raise FileNotFoundError("chromium is not installed")
     url = Path(path).resolve().as_uri()
-    with tempfile.TemporaryDirectory(prefix="datacur-chromium-") as profile:
+    # Chromium's helper processes may still touch the profile as they exit; cleanup errors are harmless.
+    with tempfile.TemporaryDirectory(prefix="datacur-chromium-", ignore_cleanup_errors=True) as profile:
         process, ws_url = _start(executable, Path(profile))
         try:
             tools = DevTools(ws_url)
@@ -253,12 +270,7 @@ def inspect_page(path: Path, screenshot: Path, width: int = 1280, max_height: in
             screenshot.write_bytes(base64.b64decode(shot["data"]))
             tools.ws.close()
         finally:
-            process.terminate()
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+            _stop(process)
     return _summarise(checks, tools.events, url, screenshot)
 
 
