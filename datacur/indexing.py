@@ -15,8 +15,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import polars as pl
+import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from datacur.errors import ManifestError, ScanError
@@ -82,16 +83,23 @@ def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Sche
 
 
 def _route_slices(path: Path) -> tuple[pa.Table, dict[tuple[str, str], tuple[int, int]]]:
-    """The previous manifest's table and, per (root, route), its (offset, length) row range."""
+    """The previous manifest's table and, per (root, route), its (offset, length) row range.
+
+    Rows of a route are contiguous (manifests are written route by route): find where the key changes.
+    """
     table = pq.read_table(path)
-    keys = (
-        pl.from_arrow(table.select(["root", "route"]))
-        .with_row_index("row")
-        .group_by("root", "route", maintain_order=True)
-        .agg(pl.col("row").min().alias("start"), pl.len().alias("length"))
+    count = table.num_rows
+    if count == 0:
+        return table, {}
+    roots, routes = table["root"], table["route"]
+    changed = pc.or_(
+        pc.not_equal(routes.slice(1), routes.slice(0, count - 1)),
+        pc.not_equal(roots.slice(1), roots.slice(0, count - 1)),
     )
-    slices = {(r["root"], r["route"]): (r["start"], r["length"]) for r in keys.iter_rows(named=True)}
-    return table, slices
+    starts = np.concatenate([[0], np.flatnonzero(changed.to_numpy(zero_copy_only=False)) + 1])
+    lengths = np.diff(np.append(starts, count))
+    keys = zip(roots.take(starts).to_pylist(), routes.take(starts).to_pylist(), strict=True)
+    return table, {key: (int(s), int(n)) for key, s, n in zip(keys, starts, lengths, strict=True)}
 
 
 def index_dataset(

@@ -11,9 +11,8 @@ import json
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -21,6 +20,9 @@ from datacur import __version__
 from datacur.atomic import atomic_path
 from datacur.errors import ManifestError
 from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exported)
+
+if TYPE_CHECKING:  # polars is imported where it is used: `datacur index` and its workers do without it
+    import polars as pl
 
 SCHEMA_VERSION = 1
 METADATA_KEY = b"datacur"
@@ -113,12 +115,16 @@ def read_metadata(path: str | os.PathLike) -> dict:
 
 def scan_manifest(path: str | os.PathLike) -> pl.LazyFrame:
     """A lazy polars frame over a manifest (validated first), like `pl.scan_parquet`."""
+    import polars as pl
+
     read_metadata(path)
     return pl.scan_parquet(path)
 
 
 def read_manifest(path: str | os.PathLike, columns: Sequence[str] | None = None) -> pl.DataFrame:
     """A manifest as a polars DataFrame (validated first), like `pl.read_parquet`."""
+    import polars as pl
+
     read_metadata(path)
     try:
         return pl.read_parquet(path, columns=list(columns) if columns is not None else None)
@@ -149,7 +155,7 @@ def _plain_type(arrow_type: pa.DataType) -> pa.DataType:
 
 def to_arrow(frame: pl.DataFrame | pa.Table) -> pa.Table:
     """An Arrow table with the contract's plain types, from polars or Arrow."""
-    table = frame.to_arrow() if isinstance(frame, pl.DataFrame) else frame
+    table = frame if isinstance(frame, pa.Table) else frame.to_arrow()  # a polars DataFrame
     schema = pa.schema([pa.field(f.name, _plain_type(f.type), f.nullable) for f in table.schema])
     return table.cast(schema) if schema != table.schema.remove_metadata() else table
 
@@ -172,6 +178,8 @@ class ManifestWriter:
         self.metadata: dict | None = None
         self.rows = 0
         self._writer: pq.ParquetWriter | None = None
+        self._pending: list[pa.Table] = []  # small tables (one route each) gathered into one row group
+        self._pending_rows = 0
         self._target = atomic_path(self.path)
 
     def __enter__(self) -> ManifestWriter:
@@ -184,12 +192,21 @@ class ManifestWriter:
         table = to_arrow(table)
         if table.num_rows == 0:
             return
-        self._writer.write_table(table.select(self.schema.names).cast(self.schema), self.row_group_size)
+        self._pending.append(table.select(self.schema.names).cast(self.schema))
+        self._pending_rows += table.num_rows
         self.rows += table.num_rows
+        if self._pending_rows >= self.row_group_size:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._pending:
+            self._writer.write_table(pa.concat_tables(self._pending), self.row_group_size)
+            self._pending, self._pending_rows = [], 0
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             if exc_type is None:
+                self._flush()
                 if self.metadata is None:
                     raise ValueError("ManifestWriter closed without metadata")
                 encoded = _encode_metadata(self.metadata)

@@ -22,7 +22,7 @@ import pyarrow as pa
 from datacur.scanners import RouteScan
 from datacur.scanners.columns import build_table
 from datacur.scanners.reading import FrameFileError, read_gzip_json
-from datacur.scanners.walk import DETECT_DEPTH, find_folders, list_frames
+from datacur.scanners.walk import find_folders, list_frames
 from datacur.schema import POINTS, base_fields
 
 CLIP_NAME = re.compile(
@@ -131,7 +131,8 @@ class Bench2DriveScanner:
         return bench2drive_schema()
 
     def detect(self, root: Path) -> bool:
-        return bool(find_folders(root, lambda path, names: "anno" in names, limit=1, max_depth=DETECT_DEPTH))
+        # Clips sit at <root>/<clip> or <root>/<set>/<clip>; looking no deeper keeps this cheap on other layouts.
+        return bool(find_folders(root, lambda path, names: "anno" in names, limit=1, max_depth=2))
 
     def find_routes(self, root: Path) -> list[Path]:
         return [Path(path) for path in find_folders(root, _is_clip)]

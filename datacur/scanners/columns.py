@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pyarrow as pa
+
+from datacur.schema import POINTS
 
 
 def _to_array(values: list | pa.Array, arrow_type: pa.DataType) -> pa.Array:
@@ -50,3 +54,25 @@ def build_table(
         else:
             arrays.append(pa.nulls(count, type=field.type))
     return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def points_array(routes: list) -> pa.Array:
+    """A list<[x, y]> column from per-frame lists of [x, y] number pairs (None for a null row).
+
+    Builds the Arrow buffers directly (offsets, flat coordinates): several times faster than
+    `pa.array` on nested Python lists. ValueError if any row is not a list of [x, y] numbers.
+    """
+    lengths = [len(route) if route is not None else 0 for route in routes]
+    if not all(
+        type(point) is list and len(point) == 2 for route in routes if route is not None for point in route
+    ):
+        raise ValueError("not a list of [x, y] points")
+    flat = pa.array(
+        [c for route in routes if route is not None for point in route for c in point], type=pa.float64()
+    )
+    if flat.null_count:
+        raise ValueError("null coordinate")
+    offsets = pa.array([0, *itertools.accumulate(lengths)], type=pa.int32())
+    points = pa.FixedSizeListArray.from_arrays(flat, 2)
+    mask = pa.array([route is None for route in routes], type=pa.bool_())
+    return pa.ListArray.from_arrays(offsets, points, type=POINTS, mask=mask)

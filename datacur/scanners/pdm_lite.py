@@ -14,7 +14,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from datacur.scanners import RouteScan
-from datacur.scanners.columns import build_table
+from datacur.scanners.columns import build_table, points_array
 from datacur.scanners.pdm_lite_schema import (
     INFRACTION_KINDS,
     MEASUREMENT_COLUMNS,
@@ -22,8 +22,7 @@ from datacur.scanners.pdm_lite_schema import (
     pdm_lite_schema,
 )
 from datacur.scanners.reading import FrameFileError, read_gzip_json
-from datacur.scanners.walk import DETECT_DEPTH, find_folders, list_frames
-from datacur.schema import POINTS
+from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_from_names, list_names
 
 ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
 LABEL_KEYS = ("speed", "target_speed", "brake", "route")
@@ -92,7 +91,7 @@ def _checkpoints(parsed: list[dict], errors: list, frames: list[int], files: dic
     """The `checkpoints` column; frames whose `route` is not a list of [x, y] points are marked invalid
     (in place). One bulk conversion when all frames are fine, the common case."""
     try:
-        return pa.array([m.get("route") for m in parsed], type=POINTS)
+        return points_array([m.get("route") for m in parsed])
     except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError):
         pass
     for position, measurements in enumerate(parsed):
@@ -103,7 +102,7 @@ def _checkpoints(parsed: list[dict], errors: list, frames: list[int], files: dic
                 f"measurements/{file_name}: 'route' is not a list of [x, y] points",
             )
             parsed[position] = {}
-    return pa.array([m.get("route") for m in parsed], type=POINTS)
+    return points_array([m.get("route") for m in parsed])
 
 
 class PdmLiteScanner:
@@ -122,21 +121,7 @@ class PdmLiteScanner:
         return [Path(path) for path in find_folders(root, _is_route_folder)]
 
     def fingerprint(self, route_dir: Path) -> str:
-        """The file names of every sensor folder, and size and mtime of each measurements file and results."""
-        digest = hashlib.blake2b(digest_size=16)
-        for folder, _, _ in SENSOR_FOLDERS:
-            names = sorted(_names(route_dir, folder))
-            digest.update(f"{folder}:{','.join(names)}\n".encode())
-            if folder == "measurements":
-                for name in names:
-                    stat = os.stat(f"{route_dir}/{folder}/{name}")
-                    digest.update(f"{name}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
-        try:
-            stat = os.stat(os.path.join(route_dir, RESULTS))
-            digest.update(f"{RESULTS}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
-        except OSError:
-            digest.update(f"{RESULTS}:absent\n".encode())
-        return digest.hexdigest()
+        return _fingerprint(route_dir, _listing(route_dir))
 
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
         route = Path(route_dir).relative_to(root).as_posix()
@@ -147,10 +132,10 @@ class PdmLiteScanner:
         town = match.group("town") if match else None
         repetition = int(match.group("repetition")) if match else None
 
-        sensors = {
-            folder: list_frames(os.path.join(route_dir, folder), suffix)
-            for folder, suffix, _ in SENSOR_FOLDERS
-        }
+        listing = _listing(route_dir)
+        # Taken before reading, so that a file changed meanwhile is read again next time.
+        fingerprint = _fingerprint(route_dir, listing)
+        sensors = {folder: frames_from_names(listing[folder], suffix) for folder, suffix, _ in SENSOR_FOLDERS}
         frames = sorted(set().union(*sensors.values()))
         results, results_error = read_results(os.path.join(route_dir, RESULTS))
 
@@ -236,15 +221,28 @@ class PdmLiteScanner:
             "invalid_frames": invalid,
             "error_kinds": error_kinds,
             "error": route_error,
+            "fingerprint": fingerprint,
         }
         return RouteScan(table, info)
 
 
-def _names(route_dir, folder: str) -> list[str]:
-    try:
-        return sorted(os.listdir(os.path.join(route_dir, folder)))
-    except (FileNotFoundError, NotADirectoryError):
-        return []
+def _listing(route_dir) -> dict[str, list[str]]:
+    """The file names in each sensor folder of the route, sorted."""
+    return {folder: sorted(list_names(f"{route_dir}/{folder}")) for folder, _, _ in SENSOR_FOLDERS}
+
+
+def _fingerprint(route_dir, listing: dict[str, list[str]]) -> str:
+    """Changes when a frame file appears or disappears, or a measurements or results file changes."""
+    digest = hashlib.blake2b(digest_size=16)
+    for folder, names in listing.items():
+        digest.update(f"{folder}:{','.join(names)}\n".encode())
+    for name in [*(f"measurements/{n}" for n in listing["measurements"]), RESULTS]:
+        try:
+            stat = os.stat(f"{route_dir}/{name}")
+            digest.update(f"{name}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
+        except OSError:
+            digest.update(f"{name}:absent\n".encode())
+    return digest.hexdigest()
 
 
 def _frame_columns(parsed: list[dict]) -> dict[str, list]:

@@ -48,13 +48,23 @@ def find_folders(
 
 def list_frames(folder: str, suffix: str) -> dict[int, str]:
     """Frame index -> file name for the files of `folder` named `<digits><suffix>` (empty if no folder)."""
+    return frames_from_names(list_names(folder), suffix)
+
+
+def list_names(folder: str) -> list[str]:
+    """The entries of `folder`, or [] if it does not exist."""
     try:
-        entries = os.listdir(folder)
+        return os.listdir(folder)
     except (FileNotFoundError, NotADirectoryError):
-        return {}
-    cut = -len(suffix)
-    return {
-        int(name[:cut]): name
-        for name in entries
-        if name.endswith(suffix) and name[:cut].isdecimal() and name.isascii()
-    }
+        return []
+
+
+def frames_from_names(names: list[str], suffix: str) -> dict[int, str]:
+    """Frame index -> file name for the names of the form `<digits><suffix>` (suffix starts with a dot)."""
+    extension = suffix[1:]
+    frames = {}
+    for name in names:
+        stem, _, rest = name.partition(".")
+        if rest == extension and stem.isdecimal() and stem.isascii():
+            frames[int(stem)] = name
+    return frames
