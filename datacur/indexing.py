@@ -24,7 +24,7 @@ from datacur.errors import ManifestError, ScanError
 from datacur.manifest import ManifestWriter, lineage_step, new_metadata, read_metadata
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.scanners import Scanner
-from datacur.scanners.worker import scan_task
+from datacur.scanners.worker import from_ipc, scan_task
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -152,7 +152,7 @@ def index_dataset(
     route_infos: list[dict] = []
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     with ManifestWriter(output, schema) as writer:
-        for done, (kind, scan, info) in enumerate(_run(jobs, workers), start=1):
+        for done, (kind, rows, info) in enumerate(_run(jobs, workers), start=1):
             _, root, route_dir, _ = jobs[done - 1]
             key = (root, Path(route_dir).relative_to(root).as_posix())
             if kind == "reused":
@@ -163,8 +163,8 @@ def index_dataset(
                 info = {**old_routes[key], **info}
                 summary.routes_reused += 1
             else:
-                if scan is not None:
-                    writer.write(scan.table)
+                if rows is not None:
+                    writer.write(from_ipc(rows))
                 summary.routes_read += 1
             route_infos.append(info)
             _count(summary, info)

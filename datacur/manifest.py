@@ -189,10 +189,11 @@ class ManifestWriter:
         return self
 
     def write(self, table: pa.Table | pl.DataFrame) -> None:
-        table = to_arrow(table)
+        if not (isinstance(table, pa.Table) and table.schema.remove_metadata() == self.schema):
+            table = to_arrow(table).select(self.schema.names).cast(self.schema)
         if table.num_rows == 0:
             return
-        self._pending.append(table.select(self.schema.names).cast(self.schema))
+        self._pending.append(table)
         self._pending_rows += table.num_rows
         self.rows += table.num_rows
         if self._pending_rows >= self.row_group_size:

@@ -45,8 +45,9 @@ def test_valid_route_has_all_columns_and_labels(tmp_path):
         (b"", "empty_file", "empty file"),
         (gzip.compress(b'{"speed": 1.0', mtime=0), "bad_json", "bad JSON"),
         (gzip.compress(b'{"speed": 1.0}' * 50, mtime=0)[:30], "truncated_gzip", "truncated gzip"),
-        (b"this is not gzip", "bad_gzip", "not a valid gzip"),
-        (gzip.compress(b"[1, 2]", mtime=0), "bad_fields", "not an object"),
+        (b"this is not gzip", "bad_gzip", "not a gzip file"),
+        (b"\x1f\x8b\x08\x00" + b"\xff" * 40, "bad_gzip", "corrupt gzip data"),
+        (gzip.compress(b"[1, 2]", mtime=0), "bad_fields", "Expected `object`, got `array`"),
         (
             gzip.compress(b'{"speed": 1.0}', mtime=0),
             "bad_fields",
@@ -68,7 +69,8 @@ def test_each_broken_file_is_an_invalid_row_with_its_error(tmp_path, content, ki
 def test_bad_route_points_are_invalid_not_a_crash(tmp_path):
     write_route(tmp_path, ROUTE, frames=2, results=results(), route=[[1.0, 2.0, 3.0]])
     rows, _ = scan(tmp_path)
-    assert not rows[0]["valid"] and "list of [x, y] points" in rows[0]["error"]
+    assert not rows[0]["valid"] and rows[0]["error_kind"] == "bad_fields"
+    assert "Expected `array` of length 2 - at `$.route[0]`" in rows[0]["error"]
 
 
 def test_missing_measurements_frame_seen_in_other_sensors_is_kept(tmp_path):
@@ -103,7 +105,7 @@ def test_unreadable_results_is_reported(tmp_path):
     folder = write_route(tmp_path, ROUTE, frames=1)
     (folder / "results.json.gz").write_bytes(b"garbage")
     _, info = scan(tmp_path)
-    assert info["error"].startswith("results.json.gz: not a valid gzip")
+    assert info["error"].startswith("results.json.gz: not a gzip file")
 
 
 def test_find_routes_at_any_depth_ignoring_stray_files(tmp_path):
@@ -136,3 +138,11 @@ def test_fingerprint_changes_when_a_file_changes(tmp_path):
     changed = SCANNER.fingerprint(folder)
     (folder / "rgb" / "0009.jpg").write_bytes(b"\xff\xd8\xff")
     assert SCANNER.fingerprint(folder) != changed
+
+
+def test_the_scan_records_the_same_fingerprint_as_fingerprint(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=3, results=results())
+    (folder / "measurements" / "0001.json.gz").write_bytes(b"")
+    (folder / "rgb" / "0005.jpg").write_bytes(b"\xff\xd8\xff")
+    _, info = scan(tmp_path)
+    assert info["fingerprint"] == SCANNER.fingerprint(folder)

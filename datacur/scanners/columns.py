@@ -56,14 +56,15 @@ def build_table(
     return pa.Table.from_arrays(arrays, schema=schema)
 
 
-def points_array(routes: list) -> pa.Array:
-    """A list<[x, y]> column from per-frame lists of [x, y] number pairs (None for a null row).
+def points_array(routes: list, validated: bool = False) -> pa.Array:
+    """A list<[x, y]> column from per-frame sequences of [x, y] number pairs (None for a null row).
 
     Builds the Arrow buffers directly (offsets, flat coordinates): several times faster than
-    `pa.array` on nested Python lists. ValueError if any row is not a list of [x, y] numbers.
+    `pa.array` on nested Python lists. ValueError if any row is not a list of [x, y] numbers;
+    `validated=True` skips the per-point shape check for data a typed decoder already checked.
     """
     lengths = [len(route) if route is not None else 0 for route in routes]
-    if not all(
+    if not validated and not all(
         type(point) is list and len(point) == 2 for route in routes if route is not None for point in route
     ):
         raise ValueError("not a list of [x, y] points")

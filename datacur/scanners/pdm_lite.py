@@ -10,7 +10,9 @@ import hashlib
 import os
 import re
 from pathlib import Path
+from typing import Any
 
+import msgspec
 import pyarrow as pa
 
 from datacur.scanners import RouteScan
@@ -21,9 +23,25 @@ from datacur.scanners.pdm_lite_schema import (
     SENSOR_FOLDERS,
     pdm_lite_schema,
 )
-from datacur.scanners.reading import FrameFileError, read_gzip_json
+from datacur.scanners.reading import FrameFileError, decode_gzip_json, read_file, read_gzip_json
 from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_from_names, list_names
 
+#: The measurement keys the manifest keeps. msgspec decodes only these and skips the rest
+#: (route_original, ego_matrix, ...) without building Python objects for them. The label keys are
+#: typed, so a frame whose labels have the wrong type fails to decode (kind bad_fields, with the
+#: key named); the other keys take any JSON value (a value of the wrong type becomes null later).
+LABEL_TYPES = {
+    "speed": float | None,
+    "target_speed": float | None,
+    "brake": bool | None,
+    "route": list[tuple[float, float]] | None,
+}
+KEPT_KEYS = (*LABEL_TYPES, "pos_global", *(key for key, _, _ in MEASUREMENT_COLUMNS))
+Measurements = msgspec.defstruct(
+    "Measurements", [(key, LABEL_TYPES.get(key, Any), None) for key in KEPT_KEYS]
+)
+DECODE_MEASUREMENTS = msgspec.json.Decoder(Measurements).decode
+NO_MEASUREMENTS = Measurements()  # stands in for an invalid frame: every value None
 ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
 LABEL_KEYS = ("speed", "target_speed", "brake", "route")
 SENSOR_NAMES = {folder for folder, _, _ in SENSOR_FOLDERS}
@@ -66,43 +84,9 @@ def _integer(value) -> int | None:
 
 
 def _label_problem(measurements) -> str | None:
-    """Why a parsed measurements document cannot give labels, or None. Cheap: the `route` points are
-    checked in bulk when the route's table is built (`_bad_route_points`)."""
-    if not isinstance(measurements, dict):
-        return f"measurements is a JSON {type(measurements).__name__}, not an object"
-    missing = [key for key in LABEL_KEYS if measurements.get(key) is None]
-    if missing:
-        return f"missing key(s): {', '.join(missing)}"
-    if not isinstance(measurements["speed"], int | float) or not isinstance(
-        measurements["target_speed"], int | float
-    ):
-        return "'speed' / 'target_speed' are not numbers"
-    return None
-
-
-def _is_point_list(route) -> bool:
-    return isinstance(route, list) and all(
-        isinstance(point, list) and len(point) == 2 and all(isinstance(c, int | float) for c in point)
-        for point in route
-    )
-
-
-def _checkpoints(parsed: list[dict], errors: list, frames: list[int], files: dict[int, str]) -> pa.Array:
-    """The `checkpoints` column; frames whose `route` is not a list of [x, y] points are marked invalid
-    (in place). One bulk conversion when all frames are fine, the common case."""
-    try:
-        return points_array([m.get("route") for m in parsed])
-    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError):
-        pass
-    for position, measurements in enumerate(parsed):
-        if errors[position] is None and not _is_point_list(measurements["route"]):
-            file_name = files[frames[position]]
-            errors[position] = (
-                "bad_fields",
-                f"measurements/{file_name}: 'route' is not a list of [x, y] points",
-            )
-            parsed[position] = {}
-    return points_array([m.get("route") for m in parsed])
+    """Why decoded measurements cannot give labels (a label key is absent or null), or None."""
+    missing = [key for key in LABEL_KEYS if getattr(measurements, key) is None]
+    return f"missing key(s): {', '.join(missing)}" if missing else None
 
 
 class PdmLiteScanner:
@@ -121,7 +105,32 @@ class PdmLiteScanner:
         return [Path(path) for path in find_folders(root, _is_route_folder)]
 
     def fingerprint(self, route_dir: Path) -> str:
-        return _fingerprint(route_dir, _listing(route_dir))
+        listing = _listing(route_dir)
+        files = sorted(frames_from_names(listing["measurements"], ".json.gz").values())
+        stats = {name: _stat(f"{route_dir}/measurements/{name}") for name in files}
+        return _fingerprint(listing, stats, _stat(f"{route_dir}/{RESULTS}"))
+
+    @staticmethod
+    def _read(path: str, file_name: str, stats: dict) -> tuple[Any, tuple[str, str] | None]:
+        """Decoded measurements of one frame (or NO_MEASUREMENTS) and its error; records its stat."""
+        try:
+            raw, size, mtime = read_file(path)
+        except OSError as error:
+            stats[file_name] = None
+            kind = "missing_file" if isinstance(error, FileNotFoundError) else "unreadable"
+            return NO_MEASUREMENTS, (
+                kind,
+                f"measurements/{file_name}: cannot read: {error.strerror or error}",
+            )
+        stats[file_name] = (size, mtime)
+        try:
+            measurements = decode_gzip_json(raw, DECODE_MEASUREMENTS)
+        except FrameFileError as error:
+            return NO_MEASUREMENTS, (error.kind, f"measurements/{file_name}: {error}")
+        problem = _label_problem(measurements)
+        if problem:
+            return NO_MEASUREMENTS, ("bad_fields", f"measurements/{file_name}: {problem}")
+        return measurements, None
 
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
         route = Path(route_dir).relative_to(root).as_posix()
@@ -133,37 +142,29 @@ class PdmLiteScanner:
         repetition = int(match.group("repetition")) if match else None
 
         listing = _listing(route_dir)
-        # Taken before reading, so that a file changed meanwhile is read again next time.
-        fingerprint = _fingerprint(route_dir, listing)
+        results_stat = _stat(f"{route_dir}/{RESULTS}")
         sensors = {folder: frames_from_names(listing[folder], suffix) for folder, suffix, _ in SENSOR_FOLDERS}
         frames = sorted(set().union(*sensors.values()))
         results, results_error = read_results(os.path.join(route_dir, RESULTS))
 
         measurement_files = sensors["measurements"]
-        parsed: list[dict] = []  # {} for an invalid frame
+        stats: dict[str, tuple[int, int] | None] = {}  # name -> (size, mtime) as read, for the fingerprint
+        parsed: list = []  # NO_MEASUREMENTS for an invalid frame
         errors: list[tuple[str, str] | None] = []
         for frame in frames:
             file_name = measurement_files.get(frame)
             if file_name is None:
                 seen = [folder for folder, found in sensors.items() if frame in found]
-                parsed.append({})
+                parsed.append(NO_MEASUREMENTS)
                 errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
                 continue
-            try:
-                measurements = read_gzip_json(f"{route_dir}/measurements/{file_name}")
-            except FrameFileError as error:
-                parsed.append({})
-                errors.append((error.kind, f"measurements/{file_name}: {error}"))
-                continue
-            problem = _label_problem(measurements)
-            if problem:
-                parsed.append({})
-                errors.append(("bad_fields", f"measurements/{file_name}: {problem}"))
-            else:
-                parsed.append(measurements)
-                errors.append(None)
+            measurements, problem = self._read(f"{route_dir}/measurements/{file_name}", file_name, stats)
+            parsed.append(measurements)
+            errors.append(problem)
+        # From the stats taken as the files were read: a file changed meanwhile is read again next time.
+        fingerprint = _fingerprint(listing, dict(sorted(stats.items())), results_stat)
 
-        checkpoints = _checkpoints(parsed, errors, frames, measurement_files)
+        checkpoints = points_array([m.route for m in parsed], validated=True)
         route_values = {
             "root": str(root),
             "route": route,
@@ -231,33 +232,40 @@ def _listing(route_dir) -> dict[str, list[str]]:
     return {folder: sorted(list_names(f"{route_dir}/{folder}")) for folder, _, _ in SENSOR_FOLDERS}
 
 
-def _fingerprint(route_dir, listing: dict[str, list[str]]) -> str:
-    """Changes when a frame file appears or disappears, or a measurements or results file changes."""
+def _stat(path: str) -> tuple[int, int] | None:
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return None
+    return stat.st_size, stat.st_mtime_ns
+
+
+def _fingerprint(listing: dict[str, list[str]], stats: dict[str, tuple | None], results: tuple | None) -> str:
+    """Changes when a frame file appears or disappears, or a measurements or the results file changes.
+
+    `stats`: (size, mtime_ns) of each measurements frame file, by name in sorted order (None: unreadable).
+    """
     digest = hashlib.blake2b(digest_size=16)
     for folder, names in listing.items():
         digest.update(f"{folder}:{','.join(names)}\n".encode())
-    for name in [*(f"measurements/{n}" for n in listing["measurements"]), RESULTS]:
-        try:
-            stat = os.stat(f"{route_dir}/{name}")
-            digest.update(f"{name}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
-        except OSError:
-            digest.update(f"{name}:absent\n".encode())
+    for name, stat in [*stats.items(), (RESULTS, results)]:
+        digest.update(f"{name}:{stat}\n".encode())
     return digest.hexdigest()
 
 
-def _frame_columns(parsed: list[dict]) -> dict[str, list]:
-    """Per-frame label columns from parsed measurements ({} for invalid frames)."""
-    positions = [m.get("pos_global") for m in parsed]
+def _frame_columns(parsed: list) -> dict[str, list]:
+    """Per-frame label columns from decoded measurements (NO_MEASUREMENTS for invalid frames)."""
+    positions = [m.pos_global for m in parsed]
     positions = [p if isinstance(p, list) and len(p) == 2 else (None, None) for p in positions]
     columns = {
-        "speed": [m.get("speed") for m in parsed],
-        "target_speed": [m.get("target_speed") for m in parsed],
-        "brake": [m.get("brake") for m in parsed],
+        "speed": [m.speed for m in parsed],
+        "target_speed": [m.target_speed for m in parsed],
+        "brake": [m.brake for m in parsed],
         "x": [p[0] for p in positions],
         "y": [p[1] for p in positions],
     }
     for key, name, _ in MEASUREMENT_COLUMNS:
-        columns[name] = [m.get(key) for m in parsed]
+        columns[name] = [getattr(m, key) for m in parsed]
     return columns
 
 

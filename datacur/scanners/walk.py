@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 
 #: How deep detection looks for a route folder (<root>/<set>/<scenario>/<route> is depth 3).
@@ -59,12 +61,12 @@ def list_names(folder: str) -> list[str]:
         return []
 
 
+@cache
+def _frame_name(suffix: str) -> re.Pattern:
+    # Names are joined with NUL (which no file name contains), so one C-level scan finds them all.
+    return re.compile(rf"(?<![^\0])([0-9]+){re.escape(suffix)}(?![^\0])")
+
+
 def frames_from_names(names: list[str], suffix: str) -> dict[int, str]:
-    """Frame index -> file name for the names of the form `<digits><suffix>` (suffix starts with a dot)."""
-    extension = suffix[1:]
-    frames = {}
-    for name in names:
-        stem, _, rest = name.partition(".")
-        if rest == extension and stem.isdecimal() and stem.isascii():
-            frames[int(stem)] = name
-    return frames
+    """Frame index -> file name for the names of the form `<digits><suffix>`."""
+    return {int(stem): stem + suffix for stem in _frame_name(suffix).findall("\0".join(names))}

@@ -6,12 +6,16 @@ from __future__ import annotations
 import gc
 from pathlib import Path
 
-from datacur.scanners import RouteScan, Scanner
+import pyarrow as pa
+
+from datacur.scanners import Scanner
 
 
-def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, RouteScan | None, dict]:
+def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | None, dict]:
     """Worker: read one route, unless its fingerprint matches the one in the previous manifest.
 
+    Returns (kind, rows, info): kind is scanned / reused / failed; rows is the route's table as an
+    Arrow IPC stream (about 10x cheaper to send between processes than a pickled table).
     A scanner may put the fingerprint in `info` itself (taken from the listing it reads anyway, before
     reading the files); otherwise it is asked for one.
     """
@@ -30,4 +34,15 @@ def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, RouteSca
         return "failed", None, info
     finally:
         gc.enable()
-    return "scanned", scan, scan.info
+    return "scanned", to_ipc(scan.table), scan.info
+
+
+def to_ipc(table: pa.Table) -> bytes:
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, table.schema) as writer:
+        writer.write_table(table)
+    return sink.getvalue().to_pybytes()
+
+
+def from_ipc(data: bytes) -> pa.Table:
+    return pa.ipc.open_stream(data).read_all()
