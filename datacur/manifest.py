@@ -171,7 +171,7 @@ class ManifestWriter:
     exception the temp file is removed and an existing manifest at `path` is left untouched.
     """
 
-    def __init__(self, path: str | os.PathLike, schema: pa.Schema, row_group_size: int = 64_000):
+    def __init__(self, path: str | os.PathLike, schema: pa.Schema, row_group_size: int = 20_000):
         self.path = Path(path)
         self.schema = schema.remove_metadata()
         self.row_group_size = row_group_size

@@ -7,6 +7,7 @@ one (`<Town>_Rep<r>_...`, possibly `FAILED_`-prefixed), found at any depth below
 from __future__ import annotations
 
 import hashlib
+import operator
 import os
 import re
 from pathlib import Path
@@ -14,6 +15,7 @@ from typing import Any
 
 import msgspec
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from datacur.scanners import RouteScan
 from datacur.scanners.columns import build_table, points_array
@@ -181,11 +183,10 @@ class PdmLiteScanner:
                 for kind in INFRACTION_KINDS
             },
         }
-        paths = {
-            column: [
-                f"{route}/{folder}/{sensors[folder][frame]}" if frame in sensors[folder] else None
-                for frame in frames
-            ]
+        paths = {  # C-level: look the names up per frame, then prefix them
+            column: pc.binary_join_element_wise(
+                f"{route}/{folder}/", pa.array(list(map(sensors[folder].get, frames)), pa.string()), ""
+            )
             for folder, _, column in SENSOR_FOLDERS
         }
         table = build_table(
@@ -253,20 +254,25 @@ def _fingerprint(listing: dict[str, list[str]], stats: dict[str, tuple | None], 
     return digest.hexdigest()
 
 
+_KEPT_VALUES = operator.attrgetter(*KEPT_KEYS)
+
+
 def _frame_columns(parsed: list) -> dict[str, list]:
-    """Per-frame label columns from decoded measurements (NO_MEASUREMENTS for invalid frames)."""
-    positions = [m.pos_global for m in parsed]
-    positions = [p if isinstance(p, list) and len(p) == 2 else (None, None) for p in positions]
-    columns = {
-        "speed": [m.speed for m in parsed],
-        "target_speed": [m.target_speed for m in parsed],
-        "brake": [m.brake for m in parsed],
-        "x": [p[0] for p in positions],
-        "y": [p[1] for p in positions],
-    }
+    """Per-frame columns from decoded measurements (NO_MEASUREMENTS for invalid frames).
+
+    One C-level attrgetter per frame and a zip to transpose: no Python loop per value.
+    """
+    values = (
+        dict(zip(KEPT_KEYS, map(list, zip(*map(_KEPT_VALUES, parsed), strict=True)), strict=True))
+        if parsed
+        else {key: [] for key in KEPT_KEYS}
+    )
+    positions = [p if isinstance(p, list) and len(p) == 2 else (None, None) for p in values.pop("pos_global")]
+    values.pop("route")  # the checkpoints column is built apart (points_array)
+    columns = {"x": [p[0] for p in positions], "y": [p[1] for p in positions]}
     for key, name, _ in MEASUREMENT_COLUMNS:
-        columns[name] = [getattr(m, key) for m in parsed]
-    return columns
+        columns[name] = values.pop(key)
+    return {**values, **columns}
 
 
 SCANNER = PdmLiteScanner()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+import operator
 import os
 import re
 from collections.abc import Callable
@@ -69,4 +71,5 @@ def _frame_name(suffix: str) -> re.Pattern:
 
 def frames_from_names(names: list[str], suffix: str) -> dict[int, str]:
     """Frame index -> file name for the names of the form `<digits><suffix>`."""
-    return {int(stem): stem + suffix for stem in _frame_name(suffix).findall("\0".join(names))}
+    stems = _frame_name(suffix).findall("\0".join(names))
+    return dict(zip(map(int, stems), map(operator.add, stems, itertools.repeat(suffix)), strict=True))
