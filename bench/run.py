@@ -99,6 +99,93 @@ def bench_index(frames: int, repeat: int) -> None:
     print(f"  speed-up: {base / ours:.1f}x")
 
 
+def baseline_label_change(frame) -> int:
+    """The paper's label-change rule as a lab would script it: pandas rows, a Python loop per frame."""
+    import math
+
+    table = frame.to_pandas()
+    changes = 0
+    previous = {}
+    for route, number, valid, target, brake, points in zip(
+        table["route"],
+        table["frame"],
+        table["valid"],
+        table["target_speed"],
+        table["brake"],
+        table["checkpoints"],
+        strict=True,
+    ):
+        if not valid:
+            continue
+        points = list(points)[:10]
+        points += [points[-1]] * (10 - len(points))
+        label = (0.0 if brake else target, [math.degrees(math.atan2(p[1], p[0])) for p in points])
+        before = previous.get((route, number - 1))
+        if (
+            before is None
+            or abs(label[0] - before[0]) > 0.1
+            or max(abs((a - b + 180) % 360 - 180) for a, b in zip(label[1], before[1], strict=True)) > 0.5
+        ):
+            changes += 1
+        previous[(route, number)] = label
+    return changes
+
+
+def million_rows(frames: int) -> Path:
+    """A ~1M-row manifest: the bench dataset's index repeated with renamed routes (real synthetic labels)."""
+    import polars as pl
+
+    from datacur.manifest import read_metadata, write_manifest
+
+    path = OUT / "million.parquet"
+    if path.exists():
+        return path
+    source = OUT / "index.parquet"
+    datacur_index(make_dataset(frames), source)
+    base = pl.read_parquet(source)
+    copies = max(1, 1_000_000 // base.height)
+    big = pl.concat([base.with_columns(pl.col("route") + f"_copy{k}") for k in range(copies)])
+    write_manifest(big, path, read_metadata(source))
+    return path
+
+
+def bench_pipeline(frames: int) -> None:
+    import polars as pl
+
+    from datacur.filters.label_change import label_change_mask
+
+    path = million_rows(frames)
+    rows = pl.scan_parquet(path).select(pl.len()).collect().item()
+    print(f"filter / weights / report on {rows:,} rows (datacur CLI, one run each):")
+    for name, args in [
+        ("filter (paper recipe)", ["filter", str(path), "-o", str(OUT / "million.filtered.parquet")]),
+        ("weights", ["weights", str(OUT / "million.filtered.parquet"), "-o", str(OUT / "weights.json")]),
+        (
+            "report --compare",
+            [
+                "report",
+                str(path),
+                "--compare",
+                str(OUT / "million.filtered.parquet"),
+                "-o",
+                str(OUT / "report.html"),
+            ],
+        ),
+    ]:
+        started = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "datacur", *args], check=True, stdout=subprocess.DEVNULL)
+        print(f"  datacur {name:24s} {time.perf_counter() - started:6.2f} s")
+    sample = pl.read_parquet(path).head(100_000)
+    base_seconds, base_changes = timed(baseline_label_change, sample)
+    ours_seconds, ours_mask = timed(label_change_mask, sample)
+    assert base_changes == int(ours_mask.sum()), (base_changes, int(ours_mask.sum()))
+    print(
+        f"label-change rule on {sample.height:,} rows: per-row Python baseline {base_seconds:.2f} s, "
+        f"label_change_mask {ours_seconds:.3f} s, speed-up {base_seconds / ours_seconds:.0f}x "
+        f"(same {base_changes:,} label changes)"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=50_000)
@@ -106,6 +193,7 @@ def main() -> None:
     args = parser.parse_args()
     OUT.mkdir(exist_ok=True)
     bench_index(args.frames, args.repeat)
+    bench_pipeline(args.frames)
 
 
 if __name__ == "__main__":

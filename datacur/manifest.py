@@ -160,6 +160,12 @@ def to_arrow(frame: pl.DataFrame | pa.Table) -> pa.Table:
     return table.cast(schema) if schema != table.schema.remove_metadata() else table
 
 
+def _dictionary_worthy(arrow_type: pa.DataType) -> bool:
+    return (
+        pa.types.is_string(arrow_type) or pa.types.is_integer(arrow_type) or pa.types.is_boolean(arrow_type)
+    )
+
+
 def _encode_metadata(metadata: dict) -> bytes:
     return json.dumps(metadata, default=str, allow_nan=False).encode()
 
@@ -185,7 +191,11 @@ class ManifestWriter:
     def __enter__(self) -> ManifestWriter:
         tmp = self._target.__enter__()
         # The Arrow schema (which carries our metadata) is stored by hand at close, once the metadata is known.
-        self._writer = pq.ParquetWriter(tmp, self.schema, compression="zstd", store_schema=False)
+        # Dictionary-encode strings, integers and flags only: on floats it costs time and space.
+        dictionary = [f.name for f in self.schema if _dictionary_worthy(f.type)]
+        self._writer = pq.ParquetWriter(
+            tmp, self.schema, compression="zstd", store_schema=False, use_dictionary=dictionary
+        )
         return self
 
     def write(self, table: pa.Table | pl.DataFrame) -> None:
