@@ -21,22 +21,7 @@ from datacur.labels import (
     label_problems,
     two_hot_histogram,
 )
-
-#: Keys of results.json.gz `infractions` (also the `infractions_<kind>` columns).
-INFRACTION_KINDS = (
-    "collisions_layout",
-    "collisions_pedestrian",
-    "collisions_vehicle",
-    "red_light",
-    "stop_infraction",
-    "outside_route_lanes",
-    "min_speed_infractions",
-    "yield_emergency_vehicle_infractions",
-    "scenario_timeouts",
-    "route_dev",
-    "vehicle_blocked",
-    "route_timeout",
-)
+from datacur.scanners.pdm_lite_schema import INFRACTION_KINDS
 
 #: Boolean per-frame flags whose share of frames the report shows.
 FLAG_COLUMNS = (
