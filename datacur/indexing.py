@@ -47,6 +47,14 @@ class IndexSummary:
     seconds: float = 0.0
 
 
+def available_cores() -> int:
+    """Cores this process may run on (respects CPU affinity, e.g. in containers and under taskset)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def default_output(roots: Sequence[str | os.PathLike]) -> Path:
     """`manifests/<root folder name>.parquet`, after the first root."""
     return Path("manifests") / f"{Path(roots[0]).resolve().name}.parquet"
@@ -150,7 +158,7 @@ def index_dataset(
     summary = IndexSummary(output=output, format=fmt, routes=len(jobs))
     old_table, old_slices = None, {}
     route_infos: list[dict] = []
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    workers = max(1, min(workers or available_cores(), len(jobs)))
     with ManifestWriter(output, schema) as writer:
         for done, (kind, rows, info) in enumerate(_run(jobs, workers), start=1):
             _, root, route_dir, _ = jobs[done - 1]
