@@ -20,7 +20,7 @@ import numpy as np
 import pyarrow as pa
 
 from datacur.scanners import RouteScan
-from datacur.scanners.columns import build_table
+from datacur.scanners.columns import build_table, frame_counts
 from datacur.scanners.reading import FrameFileError, read_gzip_json
 from datacur.scanners.walk import find_folders, list_frames
 from datacur.schema import POINTS, base_fields
@@ -202,17 +202,10 @@ class Bench2DriveScanner:
             "weather_id": int(match.group("weather")) if match else None,
         }
         table = build_table(self.schema(), frames, errors, route_values, paths, columns)
-        kinds: dict[str, int] = {}
-        for error in errors:
-            if error:
-                kinds[error[0]] = kinds.get(error[0], 0) + 1
         info = {
             **{k: route_values[k] for k in ("route", "root", "scenario", "town", "route_id", "weather_id")},
             "status": None,
-            "frames": len(frames),
-            "valid_frames": len(frames) - sum(kinds.values()),
-            "invalid_frames": sum(kinds.values()),
-            "error_kinds": kinds,
+            **frame_counts(errors),
             "error": None if frames else "no frames found",
         }
         return RouteScan(table, info)

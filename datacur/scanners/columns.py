@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from collections import Counter
 
 import pyarrow as pa
 
@@ -77,3 +78,15 @@ def points_array(routes: list, validated: bool = False) -> pa.Array:
     points = pa.FixedSizeListArray.from_arrays(flat, 2)
     mask = pa.array([route is None for route in routes], type=pa.bool_())
     return pa.ListArray.from_arrays(offsets, points, type=POINTS, mask=mask)
+
+
+def frame_counts(errors: list[tuple[str, str] | None]) -> dict:
+    """The frame counts of a route's `info`: frames, valid_frames, invalid_frames, error_kinds."""
+    kinds = Counter(error[0] for error in errors if error is not None)
+    invalid = sum(kinds.values())
+    return {
+        "frames": len(errors),
+        "valid_frames": len(errors) - invalid,
+        "invalid_frames": invalid,
+        "error_kinds": dict(kinds),
+    }

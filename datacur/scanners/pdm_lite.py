@@ -18,7 +18,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from datacur.scanners import RouteScan
-from datacur.scanners.columns import build_table, points_array
+from datacur.scanners.columns import build_table, frame_counts, points_array
 from datacur.scanners.pdm_lite_schema import (
     INFRACTION_KINDS,
     MEASUREMENT_COLUMNS,
@@ -197,11 +197,6 @@ class PdmLiteScanner:
             paths,
             {**_frame_columns(parsed), "checkpoints": checkpoints},
         )
-        invalid = sum(1 for e in errors if e is not None)
-        error_kinds: dict[str, int] = {}
-        for e in errors:
-            if e is not None:
-                error_kinds[e[0]] = error_kinds.get(e[0], 0) + 1
         route_error = results_error
         if not frames:
             route_error = "empty route folder" if not os.listdir(route_dir) else "no frames found"
@@ -218,10 +213,7 @@ class PdmLiteScanner:
                 for k in ("status", "score", "score_route", "score_penalty", "num_infractions")
             },
             "infractions": results.get("infractions", {}),
-            "frames": len(frames),
-            "valid_frames": len(frames) - invalid,
-            "invalid_frames": invalid,
-            "error_kinds": error_kinds,
+            **frame_counts(errors),
             "error": route_error,
             "fingerprint": fingerprint,
         }
