@@ -45,8 +45,7 @@ Measurements = msgspec.defstruct(
 DECODE_MEASUREMENTS = msgspec.json.Decoder(Measurements).decode
 NO_MEASUREMENTS = Measurements()  # stands in for an invalid frame: every value None
 ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
-LABEL_KEYS = ("speed", "target_speed", "brake", "route")
-SENSOR_NAMES = {folder for folder, _, _ in SENSOR_FOLDERS}
+LABEL_KEYS = tuple(LABEL_TYPES)
 RESULTS = "results.json.gz"
 
 
