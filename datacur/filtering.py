@@ -198,7 +198,12 @@ def filter_manifest(
         frame = frame.collect()
     steps = build_chain(filters)
     for step in steps:
-        require_columns(frame.columns, step.filter.required_columns(step.params), f"filter {step.name!r}")
+        require_columns(
+            frame.columns,
+            step.filter.required_columns(step.params),
+            f"filter {step.name!r}",
+            step.filter.missing_columns_hint,
+        )
     frame = frame.drop([c for c in OUTPUT_COLUMNS if c in frame.columns])
     results = [step.filter.apply(frame, step.params, seed) for step in steps]
     decisions = _evaluate(frame, results, steps)

@@ -132,11 +132,16 @@ def read_manifest(path: str | os.PathLike, columns: Sequence[str] | None = None)
         raise ManifestError(f"{path}: {error}") from None
 
 
-def require_columns(columns: Iterable[str], needed: Iterable[str], purpose: str) -> None:
-    """ManifestError naming every column of `needed` that `columns` lacks."""
+def require_columns(
+    columns: Iterable[str], needed: Iterable[str], purpose: str, hint: str | None = None
+) -> None:
+    """ManifestError naming every column of `needed` that `columns` lacks (and what to do, if `hint`)."""
     missing = [name for name in needed if name not in set(columns)]
     if missing:
-        raise ManifestError(f"{purpose} needs column(s) {', '.join(missing)}, which the manifest lacks")
+        advice = f"; {hint}" if hint else ""
+        raise ManifestError(
+            f"{purpose} needs column(s) {', '.join(missing)}, which the manifest lacks{advice}"
+        )
 
 
 # --- writing ------------------------------------------------------------------------------------

@@ -95,3 +95,20 @@ def test_index_detects_and_writes_a_manifest(tmp_path):
     assert frame.height == 5 and frame["valid"].all() and frame["route_status"].null_count() == 5
     assert frame.filter(pl.col("frame") == 0)["checkpoints"].to_list()[0][0] == [2.5, 0.0]
     check_manifest(out)
+
+
+def test_filter_a_bench2drive_manifest(tmp_path):
+    from click.testing import CliRunner
+
+    from datacur.cli import cli
+
+    write_clip(tmp_path / "b2d", [(float(i), 0.0, 0.0, float(i % 7)) for i in range(30)])
+    out = tmp_path / "m.parquet"
+    index_dataset([tmp_path / "b2d"], out, workers=1)
+    refused = CliRunner().invoke(cli, ["filter", str(out), "-o", str(tmp_path / "f.parquet")])
+    assert refused.exit_code == 1 and "need --route-policy all" in refused.output
+    result = CliRunner().invoke(
+        cli, ["filter", str(out), "--route-policy", "all", "-o", str(tmp_path / "f.parquet")]
+    )
+    assert result.exit_code == 0, result.output
+    check_manifest(tmp_path / "f.parquet", "--filtered")

@@ -64,7 +64,8 @@ class Filter:
     parameters returning them; the chain checks them before running anything. `subsampling` marks
     filters that thin out usable frames (label-change, stride) rather than decide which data is
     usable; the epoch factor is computed against the rows the other filters keep. `validate`, if
-    given, checks the parsed parameters together and raises PluginError.
+    given, checks the parsed parameters together and raises PluginError. `missing_columns_hint`
+    says what to do when the manifest lacks the columns (it ends the error message).
     """
 
     name: str
@@ -74,6 +75,7 @@ class Filter:
     columns: Sequence[str] | Callable[[dict[str, Any]], Sequence[str]] = ()
     subsampling: bool = False
     validate: Callable[[dict[str, Any]], None] | None = None
+    missing_columns_hint: str | None = None
     _index: dict[str, Param] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -89,4 +89,5 @@ FILTER = Filter(
     apply=_apply,
     params=(Param("policy", "str", "tfpp", "tfpp, all, perfect or completed", choices=POLICIES),),
     columns=lambda params: _COLUMNS[params["policy"]],
+    missing_columns_hint="formats without per-route results (e.g. Bench2Drive) need --route-policy all",
 )
