@@ -277,7 +277,7 @@ def test_missing_columns_exit_1_naming_them(tmp_path):
     assert result.exit_code == 1
     assert result.output.strip() == (
         "error: filter 'route-policy' needs column(s) num_infractions, infractions_min_speed_infractions, "
-        "which the manifest lacks"
+        "which the manifest lacks; formats without per-route results (e.g. Bench2Drive) need --route-policy all"
     )
     assert not (tmp_path / "m.filtered.parquet").exists()
     assert run(path, "--route-policy", "perfect").exit_code == 0
