@@ -202,7 +202,7 @@ def filter_manifest(
             frame.columns,
             step.filter.required_columns(step.params),
             f"filter {step.name!r}",
-            step.filter.missing_columns_hint,
+            getattr(step.filter, "missing_columns_hint", None),  # optional for duck-typed filters
         )
     frame = frame.drop([c for c in OUTPUT_COLUMNS if c in frame.columns])
     results = [step.filter.apply(frame, step.params, seed) for step in steps]
