@@ -131,28 +131,26 @@ def index_dataset(
     scanner: Scanner = load_plugin(SCANNERS, fmt)
     schema = scanner.schema()
 
-    tasks, seen = [], {}
+    routes: list[tuple[str, str, str]] = []  # (root, route folder, route relative to the root)
+    seen: dict[str, str] = {}
     for root in roots:
-        routes = scanner.find_routes(Path(root))
-        if not routes:
+        found = scanner.find_routes(Path(root))
+        if not found:
             raise ScanError(f"{root}: no {fmt} route folders found; check the path or the --format")
-        for route_dir in routes:
+        for route_dir in found:
             route = route_dir.relative_to(root).as_posix()
             if route in seen:
                 raise ScanError(
                     f"route {route} is in both {seen[route]} and {root}; index each copy separately"
                 )
             seen[route] = root
-            tasks.append((root, str(route_dir)))
+            routes.append((root, str(route_dir), route))
 
     previous = _previous_manifest(output, fmt, roots, schema)
-    old_fingerprints = {
-        (r.get("root"), r["route"]): r.get("fingerprint") for r in (previous or {}).get("routes", [])
-    }
     old_routes = {(r.get("root"), r["route"]): r for r in (previous or {}).get("routes", [])}
     jobs = [
-        (scanner, root, route_dir, old_fingerprints.get((root, Path(route_dir).relative_to(root).as_posix())))
-        for root, route_dir in tasks
+        (scanner, root, route_dir, old_routes.get((root, route), {}).get("fingerprint"))
+        for root, route_dir, route in routes
     ]
 
     summary = IndexSummary(output=output, format=fmt, routes=len(jobs))
@@ -161,8 +159,8 @@ def index_dataset(
     workers = max(1, min(workers or available_cores(), len(jobs)))
     with ManifestWriter(output, schema) as writer:
         for done, (kind, rows, info) in enumerate(_run(jobs, workers), start=1):
-            _, root, route_dir, _ = jobs[done - 1]
-            key = (root, Path(route_dir).relative_to(root).as_posix())
+            root, _, route = routes[done - 1]
+            key = (root, route)
             if kind == "reused":
                 if old_table is None:
                     old_table, old_slices = _route_slices(output)
@@ -178,7 +176,6 @@ def index_dataset(
             _count(summary, info)
             if progress is not None:
                 progress(done, len(jobs), summary.frames)
-        summary.seconds = time.perf_counter() - started
         parameters = {"roots": roots, "format": fmt, "workers": workers, "output": str(output)}
         step = lineage_step(
             "index",
@@ -187,9 +184,10 @@ def index_dataset(
             writer.rows,
             routes_read=summary.routes_read,
             routes_reused=summary.routes_reused,
-            seconds=round(summary.seconds, 3),
+            seconds=round(time.perf_counter() - started, 3),
         )
         writer.metadata = new_metadata(fmt, roots, scanner.fps, route_infos, [step])
+    summary.seconds = time.perf_counter() - started  # including the last row group's write
     return summary
 
 
