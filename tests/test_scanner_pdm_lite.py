@@ -1,12 +1,16 @@
 import gzip
+import json
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pdm_routes import results, sample_measurements, write_json_gz, write_route
 
 from datacur.scanners.pdm_lite import SCANNER
 from datacur.scanners.pdm_lite_schema import pdm_lite_schema
 
 ROUTE = "Accident/Town12_Rep3_1044_0_route0_11_27_14_03_59"
+KEYS = ["speed", "target_speed", "brake", "route", "pos_global", "steer", "command", "target_point"]
 
 
 def scan(root, route=ROUTE):
@@ -146,3 +150,28 @@ def test_the_scan_records_the_same_fingerprint_as_fingerprint(tmp_path):
     (folder / "rgb" / "0005.jpg").write_bytes(b"\xff\xd8\xff")
     _, info = scan(tmp_path)
     assert info["fingerprint"] == SCANNER.fingerprint(folder)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    content=st.one_of(
+        st.binary(max_size=200),
+        st.binary(max_size=200).map(lambda b: gzip.compress(b, mtime=0)),
+        st.recursive(
+            st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers(-(2**70), 2**70) | st.text(),
+            lambda inner: (
+                st.lists(inner, max_size=4) | st.dictionaries(st.sampled_from(KEYS), inner, max_size=6)
+            ),
+            max_leaves=20,
+        ).map(lambda doc: gzip.compress(json.dumps(doc).encode(), mtime=0)),
+    )
+)
+def test_any_file_content_is_a_row_never_a_crash(tmp_path, content):
+    folder = tmp_path / ROUTE
+    if not folder.exists():
+        write_route(tmp_path, ROUTE, frames=2, results=results())
+    (folder / "measurements" / "0001.json.gz").write_bytes(content)
+    rows, info = scan(tmp_path)
+    assert [r["frame"] for r in rows] == [0, 1] and rows[0]["valid"]
+    assert rows[1]["valid"] or (rows[1]["error"] and rows[1]["error_kind"])
+    assert info["invalid_frames"] == (0 if rows[1]["valid"] else 1)
