@@ -2,7 +2,7 @@ import gzip
 import json
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pdm_routes import results, sample_measurements, write_json_gz, write_route
 
@@ -175,3 +175,40 @@ def test_any_file_content_is_a_row_never_a_crash(tmp_path, content):
     assert [r["frame"] for r in rows] == [0, 1] and rows[0]["valid"]
     assert rows[1]["valid"] or (rows[1]["error"] and rows[1]["error_kind"])
     assert info["invalid_frames"] == (0 if rows[1]["valid"] else 1)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    document=st.recursive(
+        st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers() | st.text(max_size=5),
+        lambda inner: (
+            st.lists(inner, max_size=3)
+            | st.dictionaries(
+                st.sampled_from(
+                    [
+                        "status",
+                        "scores",
+                        "infractions",
+                        "num_infractions",
+                        "score_composed",
+                        "collisions_vehicle",
+                        "min_speed_infractions",
+                    ]
+                ),
+                inner,
+                max_size=5,
+            )
+        ),
+        max_leaves=15,
+    )
+)
+@example({"status": "Perfect", "infractions": {"collisions_vehicle": 5}, "scores": {"score_composed": "x"}})
+@example([1, 2])
+def test_any_results_file_keeps_the_route_frames(tmp_path, document):
+    folder = tmp_path / ROUTE
+    if not folder.exists():
+        write_route(tmp_path, ROUTE, frames=2)
+    write_json_gz(folder / "results.json.gz", document)
+    rows, info = scan(tmp_path)
+    assert [r["frame"] for r in rows] == [0, 1] and all(r["valid"] for r in rows)
+    assert info["frames"] == 2

@@ -64,7 +64,7 @@ def read_results(path: str) -> tuple[dict, str | None]:
         return {}, "results.json.gz: not a JSON object"
     scores = results.get("scores") if isinstance(results.get("scores"), dict) else {}
     infractions = results.get("infractions") if isinstance(results.get("infractions"), dict) else {}
-    counts = {kind: len(infractions.get(kind) or []) for kind in INFRACTION_KINDS}
+    counts = {kind: _count(infractions.get(kind)) for kind in INFRACTION_KINDS}
     status = results.get("status")
     return {
         "status": status if isinstance(status, str) else None,
@@ -74,6 +74,13 @@ def read_results(path: str) -> tuple[dict, str | None]:
         "num_infractions": _integer(results.get("num_infractions")),
         "infractions": counts,
     }, None
+
+
+def _count(messages) -> int | None:
+    """Number of infraction messages; 0 when the list is absent, None when it is not a list."""
+    if messages is None:
+        return 0
+    return len(messages) if isinstance(messages, list) else None
 
 
 def _number(value) -> float | None:
