@@ -24,7 +24,7 @@ from datacur.errors import ManifestError, ScanError
 from datacur.manifest import ManifestWriter, lineage_step, new_metadata, read_metadata
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.scanners import Scanner
-from datacur.scanners.worker import from_ipc, scan_task
+from datacur.scanners.worker import from_ipc, ignore_interrupts, scan_task
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -208,5 +208,5 @@ def _run(jobs: list, workers: int):
         return
     # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
     context = multiprocessing.get_context("spawn")
-    with context.Pool(workers) as pool:
+    with context.Pool(workers, initializer=ignore_interrupts) as pool:
         yield from pool.imap(scan_task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))

@@ -64,3 +64,38 @@ def test_unwritable_output_exits_1(dataset, tmp_path):
     result = run("index", dataset, "-o", tmp_path / "file" / "m.parquet", "--workers", "1")
     assert result.exit_code == 1 and result.output.startswith("error: cannot write")
     assert "Traceback" not in result.output
+
+
+def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = make_dataset(routes=40, seed=2, frames=(300, 300), sensors=())
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    command = [
+        sys.executable,
+        "-m",
+        "datacur",
+        "index",
+        str(root),
+        "-o",
+        str(out_dir / "m.parquet"),
+        "--workers",
+        "2",
+    ]
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+    deadline = time.monotonic() + 30
+    while not list(out_dir.glob(".m.parquet.*")) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)  # the temporary output appears just before the workers start
+    time.sleep(0.3)
+    os.killpg(process.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert stderr.decode() == "interrupted\n"  # no worker tracebacks
+    assert list(out_dir.iterdir()) == []

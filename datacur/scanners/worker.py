@@ -4,6 +4,7 @@ spawned workers start fast."""
 from __future__ import annotations
 
 import gc
+import signal
 from pathlib import Path
 
 import pyarrow as pa
@@ -35,6 +36,12 @@ def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | 
     finally:
         gc.enable()
     return "scanned", to_ipc(scan.table), scan.info
+
+
+def ignore_interrupts() -> None:
+    """Pool initializer: Ctrl-C reaches the whole process group; only the main process handles it
+    (it stops the pool and removes the partial output), so workers print no tracebacks."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def to_ipc(table: pa.Table) -> bytes:
