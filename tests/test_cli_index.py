@@ -99,3 +99,11 @@ def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_pat
     assert process.returncode == 130, stderr
     assert stderr.decode() == "interrupted\n"  # no worker tracebacks
     assert list(out_dir.iterdir()) == []
+
+
+def test_refuses_to_overwrite_a_file_that_is_not_a_manifest(dataset, tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("keep me")
+    result = run("index", dataset, "-o", notes, "--workers", "1")
+    assert result.exit_code == 1 and result.output.count("\n") == 1
+    assert "exists and is not a datacur manifest" in result.output and notes.read_text() == "keep me"

@@ -5,7 +5,7 @@ import pytest
 from conftest import check_manifest
 from pdm_routes import results, write_json_gz, write_route
 
-from datacur.errors import ScanError
+from datacur.errors import OutputError, ScanError
 from datacur.indexing import default_output, detect_format, index_dataset
 from datacur.manifest import read_manifest, read_metadata
 
@@ -101,3 +101,24 @@ def test_progress_is_reported_per_route(dataset, tmp_path):
     calls = []
     index_dataset([dataset], tmp_path / "m.parquet", workers=1, progress=lambda *a: calls.append(a))
     assert calls == [(1, 3, 4), (2, 3, 4), (3, 3, 7)]
+
+
+def test_a_file_that_is_not_a_manifest_is_never_overwritten(dataset, tmp_path):
+    notes = tmp_path / "notes.parquet"
+    notes.write_text("my notes")
+    with pytest.raises(OutputError, match="exists and is not a datacur manifest"):
+        index_dataset([dataset], notes, workers=1)
+    assert notes.read_text() == "my notes"
+    with pytest.raises(OutputError, match="it is a folder"):
+        index_dataset([dataset], tmp_path, workers=1)
+
+
+def test_a_manifest_of_another_schema_version_is_replaced(dataset, tmp_path):
+    from datacur.manifest import write_manifest
+
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    old = read_manifest(out)
+    write_manifest(old, out, {**read_metadata(out), "schema_version": 0})
+    summary = index_dataset([dataset], out, workers=1)
+    assert summary.routes_read == 3 and read_metadata(out)["schema_version"] == 1
