@@ -20,8 +20,8 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from datacur.errors import ManifestError, OutputError, ScanError
-from datacur.manifest import METADATA_KEY, ManifestWriter, lineage_step, new_metadata, read_metadata
+from datacur.errors import ManifestError, ScanError
+from datacur.manifest import ManifestWriter, check_replaceable, lineage_step, new_metadata, read_metadata
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.scanners import Scanner
 from datacur.scanners.worker import from_ipc, ignore_interrupts, scan_task
@@ -69,27 +69,6 @@ def detect_format(root: Path) -> str:
         f"{root}: no known dataset layout found (looked for: {', '.join(plugin_names(SCANNERS))}); "
         "check the path, or force a format with --format"
     )
-
-
-def _check_output(output: Path) -> None:
-    """Refuse to replace a file that is not a datacur manifest (a typo in -o must not destroy data).
-
-    A manifest of another schema version may be replaced: re-indexing is how it is upgraded.
-    """
-    if output.exists() and not output.is_file():
-        raise OutputError(
-            f"cannot write {output}: it is a folder; give a file name such as {output / 'index.parquet'}"
-        )
-    if not output.is_file():
-        return
-    try:
-        metadata = pq.read_schema(output).metadata or {}
-    except (pa.ArrowException, OSError):
-        metadata = {}
-    if METADATA_KEY not in metadata:
-        raise OutputError(
-            f"{output} exists and is not a datacur manifest; remove it or choose another output"
-        )
 
 
 def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Schema) -> dict | None:
@@ -147,7 +126,7 @@ def index_dataset(
         if not Path(root).is_dir():
             raise ScanError(f"{root}: not a folder")
     output = Path(output) if output is not None else default_output(roots)
-    _check_output(output)
+    check_replaceable(output)  # before the scan, not after it
     if fmt == "auto":
         fmt = detect_format(Path(roots[0]))
     scanner: Scanner = load_plugin(SCANNERS, fmt)

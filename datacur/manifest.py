@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 
 from datacur import __version__
 from datacur.atomic import atomic_path
-from datacur.errors import ManifestError
+from datacur.errors import ManifestError, OutputError
 from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exported)
 
 if TYPE_CHECKING:  # polars is imported where it is used: `datacur index` and its workers do without it
@@ -175,6 +175,27 @@ def _encode_metadata(metadata: dict) -> bytes:
     return json.dumps(metadata, default=str, allow_nan=False).encode()
 
 
+def check_replaceable(output: Path) -> None:
+    """OutputError if `output` exists and is not a datacur manifest: a typo in -o must not destroy data.
+
+    A manifest of another schema version may be replaced: re-indexing is how it is upgraded.
+    """
+    if output.exists() and not output.is_file():
+        raise OutputError(
+            f"cannot write {output}: it is a folder; give a file name such as {output / 'manifest.parquet'}"
+        )
+    if not output.is_file():
+        return
+    try:
+        metadata = pq.read_schema(output).metadata or {}
+    except (pa.ArrowException, OSError):
+        metadata = {}
+    if METADATA_KEY not in metadata:
+        raise OutputError(
+            f"{output} exists and is not a datacur manifest; remove it or choose another output"
+        )
+
+
 class ManifestWriter:
     """Stream tables into a manifest atomically (datacur.atomic): nothing appears at `path` until the end.
 
@@ -194,6 +215,7 @@ class ManifestWriter:
         self._target = atomic_path(self.path)
 
     def __enter__(self) -> ManifestWriter:
+        check_replaceable(self.path)
         tmp = self._target.__enter__()
         # The Arrow schema (which carries our metadata) is stored by hand at close, once the metadata is known.
         # Dictionary-encode strings, integers and flags only: on floats it costs time and space.

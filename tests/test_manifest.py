@@ -124,3 +124,18 @@ def test_written_files_get_ordinary_permissions(tmp_path):
     finally:
         os.umask(mask)
     assert path.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+
+
+def test_a_file_that_is_not_a_manifest_is_never_replaced(tmp_path):
+    notes = tmp_path / "notes.parquet"
+    notes.write_text("my notes")
+    with pytest.raises(OutputError, match="exists and is not a datacur manifest"):
+        write_manifest(tiny_frame(), notes, metadata())
+    assert notes.read_text() == "my notes"
+    plain = tmp_path / "plain.parquet"
+    pq.write_table(pa.table({"a": [1]}), plain)
+    with pytest.raises(OutputError, match="not a datacur manifest"):
+        write_manifest(tiny_frame(), plain, metadata())
+    path = write_manifest(tiny_frame(), tmp_path / "m.parquet", metadata())
+    write_manifest(tiny_frame().head(1), path, metadata())  # a manifest is replaced
+    assert read_manifest(path).height == 1
