@@ -8,8 +8,10 @@ output already is a manifest of the same roots and format, routes whose files di
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import signal
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -202,6 +204,41 @@ def _count(summary: IndexSummary, info: dict) -> None:
     summary.route_errors += bool(info.get("error"))
 
 
+@contextlib.contextmanager
+def _interrupts_held():
+    """Hold back Ctrl-C while worker processes are spawned; deliver it afterwards.
+
+    Workers are spawned from this thread with SIGINT blocked, and inherit the block through fork
+    and exec, so a Ctrl-C to the process group cannot kill one with a traceback while it is still
+    importing (before `ignore_interrupts` runs). In this process the signal may still arrive on
+    another thread (polars, arrow and tqdm threads do not block it); a recording handler keeps it
+    from raising in the middle of a spawn (which would leave a half-started worker), and it is
+    raised again once the pool is complete. The standard library's resource tracker unblocks
+    SIGINT when it starts, so it is started first.
+    """
+    import threading
+    from multiprocessing import resource_tracker
+
+    if (
+        not hasattr(signal, "pthread_sigmask")
+        or threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is None  # a handler installed from C: leave it alone
+    ):
+        yield
+        return
+    resource_tracker.ensure_running()
+    held = []
+    previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    previous_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)  # a held signal is recorded here
+        signal.signal(signal.SIGINT, previous_handler)
+        if held:
+            signal.raise_signal(signal.SIGINT)
+
+
 def _run(jobs: list, workers: int):
     """Results of `scan_task` over `jobs`, in order; in this process when workers == 1."""
     if workers == 1:
@@ -209,5 +246,11 @@ def _run(jobs: list, workers: int):
         return
     # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
     context = multiprocessing.get_context("spawn")
-    with context.Pool(workers, initializer=ignore_interrupts) as pool:
+    pool = None
+    try:
+        with _interrupts_held():
+            pool = context.Pool(workers, initializer=ignore_interrupts)
         yield from pool.imap(scan_task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+    finally:
+        if pool is not None:  # also after a Ctrl-C that was held back while the pool started
+            pool.terminate()

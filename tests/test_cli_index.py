@@ -66,7 +66,10 @@ def test_unwritable_output_exits_1(dataset, tmp_path):
     assert "Traceback" not in result.output
 
 
-def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_path):
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.3])
+def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_path, delay):
+    """Ctrl-C at any moment: while the workers are still starting (importing, before their
+    initializer runs) as well as while they read routes."""
     import os
     import signal
     import subprocess
@@ -93,7 +96,7 @@ def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_pat
     deadline = time.monotonic() + 30
     while not list(out_dir.glob(".m.parquet.*")) and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)  # the temporary output appears just before the workers start
-    time.sleep(0.3)
+    time.sleep(delay)
     os.killpg(process.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr

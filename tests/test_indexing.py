@@ -122,3 +122,35 @@ def test_a_manifest_of_another_schema_version_is_replaced(dataset, tmp_path):
     write_manifest(old, out, {**read_metadata(out), "schema_version": 0})
     summary = index_dataset([dataset], out, workers=1)
     assert summary.routes_read == 3 and read_metadata(out)["schema_version"] == 1
+
+
+def test_ctrl_c_while_workers_start_is_held_and_raised_after(tmp_path):
+    import signal
+    import threading
+    import time
+
+    from datacur.indexing import _interrupts_held
+
+    # Another thread that does not block SIGINT (as polars' and arrow's pools do) gets the signal.
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        with pytest.raises(KeyboardInterrupt), _interrupts_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)
+            reached = True  # the signal did not interrupt the spawning
+    finally:
+        stop.set()
+        other.join()
+    assert reached
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+def test_parallel_index_leaves_the_interrupt_handling_as_it_was(dataset, tmp_path):
+    import signal
+
+    index_dataset([dataset], output=tmp_path / "m.parquet", workers=2)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
