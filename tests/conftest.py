@@ -7,6 +7,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Shared machines are noisy: no per-example time limit (a slow example is not a failing one).
+settings.register_profile("datacur", deadline=None)
+settings.load_profile("datacur")
 
 CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_manifest.py"
 
