@@ -26,7 +26,7 @@ from datacur.errors import ManifestError, ScanError
 from datacur.manifest import ManifestWriter, check_replaceable, lineage_step, new_metadata, read_metadata
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.scanners import Scanner
-from datacur.scanners.worker import from_ipc, ignore_interrupts, scan_task
+from datacur.scanners.worker import from_ipc, init_worker, scan_task
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -210,7 +210,7 @@ def _interrupts_held():
 
     Workers are spawned from this thread with SIGINT blocked, and inherit the block through fork
     and exec, so a Ctrl-C to the process group cannot kill one with a traceback while it is still
-    importing (before `ignore_interrupts` runs). In this process the signal may still arrive on
+    importing (before `init_worker` runs). In this process the signal may still arrive on
     another thread (polars, arrow and tqdm threads do not block it); a recording handler keeps it
     from raising in the middle of a spawn (which would leave a half-started worker), and it is
     raised again once the pool is complete. The standard library's resource tracker unblocks
@@ -246,10 +246,11 @@ def _run(jobs: list, workers: int):
         return
     # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
     context = multiprocessing.get_context("spawn")
+    builtin_scanner = type(jobs[0][0]).__module__.startswith("datacur.")
     pool = None
     try:
         with _interrupts_held():
-            pool = context.Pool(workers, initializer=ignore_interrupts)
+            pool = context.Pool(workers, initializer=init_worker, initargs=(builtin_scanner,))
         yield from pool.imap(scan_task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
     finally:
         if pool is not None:  # also after a Ctrl-C that was held back while the pool started

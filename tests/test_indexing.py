@@ -154,3 +154,26 @@ def test_parallel_index_leaves_the_interrupt_handling_as_it_was(dataset, tmp_pat
     index_dataset([dataset], output=tmp_path / "m.parquet", workers=2)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+def test_scan_workers_of_builtin_scanners_do_not_import_pandas():
+    """pyarrow's pandas probe costs a worker ~0.3 s; skipped, pandas conversions still work."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+from datacur.scanners.worker import init_worker
+init_worker(builtin_scanner=True)
+import pyarrow as pa
+from datacur.scanners.columns import points_array
+pa.array(["a", None]); points_array([[[1.0, 2.0]], None])
+assert "pandas" not in sys.modules, "pandas was imported"
+import pandas as pd
+assert pa.Table.from_pandas(pd.DataFrame({"a": pd.Categorical(["x"])})).num_rows == 1
+"""
+    subprocess.run([sys.executable, "-c", code], check=True)
+    third_party = code.replace("builtin_scanner=True", "builtin_scanner=False").replace(
+        'assert "pandas" not in sys.modules', 'assert "pandas" in sys.modules'
+    )
+    subprocess.run([sys.executable, "-c", third_party], check=True)

@@ -26,7 +26,7 @@ from datacur.scanners.pdm_lite_schema import (
     pdm_lite_schema,
 )
 from datacur.scanners.reading import FrameFileError, decode_gzip_json, read_file, read_gzip_json
-from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_from_names, list_names
+from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_by_folder, frames_from_names, list_names
 
 #: The measurement keys the manifest keeps. msgspec decodes only these and skips the rest
 #: (route_original, ego_matrix, ...) without building Python objects for them. The label keys are
@@ -151,7 +151,7 @@ class PdmLiteScanner:
 
         listing = _listing(route_dir)
         results_stat = _stat(f"{route_dir}/{RESULTS}")
-        sensors = {folder: frames_from_names(listing[folder], suffix) for folder, suffix, _ in SENSOR_FOLDERS}
+        sensors = frames_by_folder(listing, SUFFIXES)
         frames = sorted(set().union(*sensors.values()))
         results, results_error = read_results(os.path.join(route_dir, RESULTS))
 
@@ -224,6 +224,9 @@ class PdmLiteScanner:
             "fingerprint": fingerprint,
         }
         return RouteScan(table, info)
+
+
+SUFFIXES = {folder: suffix for folder, suffix, _ in SENSOR_FOLDERS}
 
 
 def _listing(route_dir) -> dict[str, list[str]]:

@@ -4,7 +4,9 @@ spawned workers start fast."""
 from __future__ import annotations
 
 import gc
+import importlib.abc
 import signal
+import sys
 from pathlib import Path
 
 import pyarrow as pa
@@ -38,10 +40,42 @@ def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | 
     return "scanned", to_ipc(scan.table), scan.info
 
 
-def ignore_interrupts() -> None:
-    """Pool initializer: Ctrl-C reaches the whole process group; only the main process handles it
-    (it stops the pool and removes the partial output), so workers print no tracebacks."""
+def init_worker(builtin_scanner: bool = False) -> None:
+    """Pool initializer.
+
+    Ctrl-C reaches the whole process group; only the main process handles it (it stops the pool
+    and removes the partial output), so workers ignore it and print no tracebacks. For a built-in
+    scanner, pyarrow's pandas probe is skipped (see `skip_pyarrow_pandas_probe`).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if builtin_scanner:
+        skip_pyarrow_pandas_probe()
+
+
+class _NoPandas(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "pandas" or name.startswith("pandas."):
+            raise ImportError("pandas is not probed in datacur's scan workers")
+        return None
+
+
+def skip_pyarrow_pandas_probe() -> None:
+    """Keep pyarrow from importing pandas in this process just to look at `pa.array`'s input.
+
+    pyarrow's first `pa.array()` imports pandas (about 0.3 s of a worker's start-up, apache/arrow
+    #34994) only to check whether the values are pandas objects. The built-in scanners pass plain
+    Python and numpy values, so the probe is made to fail once here; pyarrow then skips it, and
+    still imports pandas when asked for a pandas conversion (`Table.from_pandas`, `to_pandas`).
+    Not done for third-party scanners, which may hand pandas objects to `pa.array`.
+    """
+    if "pandas" in sys.modules:
+        return
+    finder = _NoPandas()
+    sys.meta_path.insert(0, finder)
+    try:
+        pa.array([0])
+    finally:
+        sys.meta_path.remove(finder)
 
 
 def to_ipc(table: pa.Table) -> bytes:
