@@ -226,7 +226,7 @@ class ManifestWriter:
         return self
 
     def write(self, table: pa.Table | pl.DataFrame) -> None:
-        if not (isinstance(table, pa.Table) and table.schema.remove_metadata() == self.schema):
+        if not (isinstance(table, pa.Table) and table.schema.equals(self.schema, check_metadata=False)):
             table = to_arrow(table).select(self.schema.names).cast(self.schema)
         if table.num_rows == 0:
             return
@@ -238,7 +238,9 @@ class ManifestWriter:
 
     def _flush(self) -> None:
         if self._pending:
-            self._writer.write_table(pa.concat_tables(self._pending), self.row_group_size)
+            # One chunk per column: the Parquet writer is ~1.5x slower on a table of many small chunks.
+            table = pa.concat_tables(self._pending).combine_chunks()
+            self._writer.write_table(table, self.row_group_size)
             self._pending, self._pending_rows = [], 0
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -85,6 +85,10 @@ def test_missing_measurements_frame_seen_in_other_sensors_is_kept(tmp_path):
     assert [r["frame"] for r in rows] == [0, 1, 2, 7]
     assert rows[1]["error_kind"] == "missing_file" and "rgb, lidar" in rows[1]["error"]
     assert rows[3]["error"] == "no measurements file (frame seen in rgb)"
+    assert [r["measurements_path"] for r in rows] == [
+        f"{ROUTE}/measurements/{n:04d}.json.gz" if n in (0, 2) else None for n in (0, 1, 2, 7)
+    ]
+    assert [r["rgb_path"] for r in rows] == [f"{ROUTE}/rgb/{n:04d}.jpg" for n in (0, 1, 2, 7)]
 
 
 def test_odd_value_types_become_null_not_a_crash(tmp_path):

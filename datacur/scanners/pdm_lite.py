@@ -15,7 +15,6 @@ from typing import Any
 
 import msgspec
 import pyarrow as pa
-import pyarrow.compute as pc
 
 from datacur.scanners import RouteScan
 from datacur.scanners.columns import build_table, frame_counts, points_array
@@ -189,10 +188,8 @@ class PdmLiteScanner:
                 for kind in INFRACTION_KINDS
             },
         }
-        paths = {  # C-level: look the names up per frame, then prefix them
-            column: pc.binary_join_element_wise(
-                f"{route}/{folder}/", pa.array(list(map(sensors[folder].get, frames)), pa.string()), ""
-            )
+        paths = {
+            column: _paths(f"{route}/{folder}/", sensors[folder], frames)
             for folder, _, column in SENSOR_FOLDERS
         }
         table = build_table(
@@ -224,6 +221,15 @@ class PdmLiteScanner:
             "fingerprint": fingerprint,
         }
         return RouteScan(table, info)
+
+
+def _paths(prefix: str, names: dict[int, str], frames: list[int]) -> pa.Array:
+    """`prefix + name` of each frame's file, null where the folder lacks the frame."""
+    if len(names) == len(frames):  # the folder has every frame (the frames are the union of folders)
+        return pa.array([prefix + names[frame] for frame in frames], pa.string())
+    return pa.array(
+        [None if (name := names.get(frame)) is None else prefix + name for frame in frames], pa.string()
+    )
 
 
 SUFFIXES = {folder: suffix for folder, suffix, _ in SENSOR_FOLDERS}
