@@ -17,16 +17,19 @@ from typing import Any
 
 import numpy as np
 import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from datacur.errors import PluginError
 from datacur.filters.base import Filter, FilterResult, parse_filter_spec
 from datacur.manifest import (
+    ManifestWriter,
     lineage_step,
     read_manifest,
     read_metadata,
     require_columns,
+    to_arrow,
     with_lineage,
-    write_manifest,
 )
 from datacur.plugins import FILTERS, load_plugin
 
@@ -34,6 +37,10 @@ from datacur.plugins import FILTERS, load_plugin
 PASSED = "passed"
 #: Columns the chain writes; existing ones in the input are replaced.
 OUTPUT_COLUMNS = ("kept", "keep_reason", "drop_reason", "drop_rule")
+#: Always given to filters, whatever they declare.
+KEY_COLUMNS = ("route", "frame")
+#: Rows per batch when a manifest file is streamed through the decisions.
+STREAM_BATCH_ROWS = 65_536
 
 
 #: The paper's recipe, in order. Each filter's parameter defaults are the paper's numbers.
@@ -205,7 +212,8 @@ def filter_manifest(
             getattr(step.filter, "missing_columns_hint", None),  # optional for duck-typed filters
         )
     frame = frame.drop([c for c in OUTPUT_COLUMNS if c in frame.columns])
-    results = [step.filter.apply(frame, step.params, seed) for step in steps]
+    view = frame.select(view_columns(steps, frame.columns))
+    results = [_apply(step, view, seed) for step in steps]
     decisions = _evaluate(frame, results, steps)
     report = _report(decisions, steps, seed)
     columns = decisions.select("kept", "keep_reason", "drop_reason", "drop_rule")
@@ -213,6 +221,25 @@ def filter_manifest(
     if not keep_all:
         result = result.filter(pl.col("kept")).drop("kept", "drop_reason", "drop_rule")
     return result, report
+
+
+def _apply(step: Step, view: pl.DataFrame, seed: int) -> FilterResult:
+    try:
+        return step.filter.apply(view, step.params, seed)
+    except pl.exceptions.ColumnNotFoundError as error:
+        raise PluginError(
+            f"filter {step.name!r} read a column it does not declare in `columns` ({error}); "
+            f"filters are given only the columns they declare, plus {', '.join(KEY_COLUMNS)}"
+        ) from None
+
+
+def view_columns(steps: Sequence[Step], available: Sequence[str]) -> list[str]:
+    """The columns the filters are given: those they declare, plus `route` and `frame` (so a
+    filter that declares none still sees every row). The same in memory and from a file, where
+    only these are read."""
+    wanted = {column for step in steps for column in step.filter.required_columns(step.params)}
+    wanted.update(KEY_COLUMNS)
+    return [column for column in available if column in wanted] or list(available)
 
 
 def _evaluate(frame: pl.DataFrame, results: list[FilterResult], steps: list[Step]) -> pl.DataFrame:
@@ -301,10 +328,27 @@ def filter_manifest_file(
     keep_all: bool = False,
 ) -> tuple[Path, FilterReport]:
     """Filter the manifest at `path` into `output` (default: default_output(path)), atomically,
-    with a `filter` lineage step appended to the input's metadata. Nothing is written on error."""
+    with a `filter` lineage step appended to the input's metadata. Nothing is written on error.
+
+    Only the columns the filters read are loaded to decide; the manifest itself is then streamed
+    through in batches, so memory holds the decisions and one batch, not the whole manifest
+    (1M rows: 3.2 GB -> see docs/performance.md).
+    """
     steps = build_chain(filters)
     metadata = read_metadata(path)
-    result, report = filter_manifest(read_manifest(path), steps, seed=seed, keep_all=keep_all)
+    source = pq.ParquetFile(path)
+    names = source.schema_arrow.names
+    frame = read_manifest(path, columns=view_columns(steps, names))
+    decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
+    del frame
+    written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)
+    decisions = to_arrow(decided.select(OUTPUT_COLUMNS))
+    del decided
+    inputs = [name for name in names if name not in OUTPUT_COLUMNS]
+    schema = pa.schema(
+        [source.schema_arrow.field(name).remove_metadata() for name in inputs]
+        + [decisions.schema.field(name) for name in written]
+    )
     parameters = {
         "input": str(path),
         "filters": [{"name": step.name, "params": step.params} for step in steps],
@@ -312,9 +356,19 @@ def filter_manifest_file(
         "keep_all": keep_all,
     }
     summary = {k: v for k, v in report.to_dict().items() if k not in ("rows_in", "rows_out")}
-    step = lineage_step("filter", parameters, report.rows_in, result.height, kept=report.rows_out, **summary)
+    rows_out = report.rows_in if keep_all else report.rows_out
+    step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)
     target = Path(output) if output is not None else default_output(path)
-    write_manifest(result, target, with_lineage(metadata, step))
+    with ManifestWriter(target, schema) as writer:
+        offset = 0
+        for batch in source.iter_batches(batch_size=STREAM_BATCH_ROWS, columns=inputs):
+            part = decisions.slice(offset, batch.num_rows)
+            offset += batch.num_rows
+            table = pa.Table.from_batches([batch])
+            for name in written:
+                table = table.append_column(schema.field(name), part.column(name))
+            writer.write(table if keep_all else table.filter(part.column("kept")))
+        writer.metadata = with_lineage(metadata, step)
     return target, report
 
 

@@ -165,9 +165,14 @@ def to_arrow(frame: pl.DataFrame | pa.Table) -> pa.Table:
     return table.cast(schema) if schema != table.schema.remove_metadata() else table
 
 
-def _dictionary_worthy(arrow_type: pa.DataType) -> bool:
+def _dictionary_worthy(field: pa.Field) -> bool:
+    """Dictionary-encode strings, integers and flags, which repeat; not floats (it costs time and
+    space) and not the file paths, which are unique per frame (measured on 306k filtered rows:
+    without dictionaries on the 11 path columns, writing is 12% faster and reading 2x faster)."""
+    if field.name.endswith("_path"):
+        return False
     return (
-        pa.types.is_string(arrow_type) or pa.types.is_integer(arrow_type) or pa.types.is_boolean(arrow_type)
+        pa.types.is_string(field.type) or pa.types.is_integer(field.type) or pa.types.is_boolean(field.type)
     )
 
 
@@ -218,8 +223,7 @@ class ManifestWriter:
         check_replaceable(self.path)
         tmp = self._target.__enter__()
         # The Arrow schema (which carries our metadata) is stored by hand at close, once the metadata is known.
-        # Dictionary-encode strings, integers and flags only: on floats it costs time and space.
-        dictionary = [f.name for f in self.schema if _dictionary_worthy(f.type)]
+        dictionary = [f.name for f in self.schema if _dictionary_worthy(f)]
         self._writer = pq.ParquetWriter(
             tmp, self.schema, compression="zstd", store_schema=False, use_dictionary=dictionary
         )

@@ -401,3 +401,41 @@ def test_on_an_indexed_pdm_lite_dataset(tmp_path):
     assert report.steps[1].reasons == {"no_results": 12, "infractions": 12, "failed_folder": 3}
     out, report = filter_manifest(frame, [*default_filters(keep_random=0.0), "towns:exclude=Town12"])
     assert out.height == 0 and report.steps[1].dropped == 27
+
+
+def test_a_filter_reading_a_column_it_does_not_declare_is_a_plugin_error():
+    sneaky = Filter(
+        "sneaky",
+        "declares valid, reads target_speed",
+        lambda f, p, s: FilterResult(keep=f["target_speed"] > 1, reason="slow"),
+        columns=("valid",),
+    )
+    with pytest.raises(PluginError, match="filter 'sneaky' read a column it does not declare"):
+        filter_manifest(manifest(route_rows(frames=3)), [Step("sneaky", sneaky, {})])
+
+
+# --- from a file, streamed -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("keep_all", [False, True])
+@pytest.mark.parametrize(
+    "chain", [None, ["route-policy:policy=all"], ["recipe", "towns:exclude=Town13", "stride:step=2"]]
+)
+def test_a_file_is_streamed_in_batches_to_the_same_result_as_in_memory(
+    tmp_path, monkeypatch, chain, keep_all
+):
+    from test_filters_frames import synthetic, write
+
+    from datacur import filtering
+    from datacur.manifest import read_manifest
+
+    path = write(synthetic(routes=6, frames=40, seed=3), tmp_path / "raw.parquet")
+    monkeypatch.setattr(filtering, "STREAM_BATCH_ROWS", 7)  # many batches, not aligned with routes
+    out, report = filtering.filter_manifest_file(
+        path, tmp_path / "out.parquet", chain, seed=4, keep_all=keep_all
+    )
+    expected, expected_report = filter_manifest(read_manifest(path), chain, seed=4, keep_all=keep_all)
+    assert read_manifest(out).equals(expected)
+    assert report == expected_report
+    if chain == ["route-policy:policy=all"]:  # declares no columns: still every row
+        assert report.rows_out == report.rows_in == read_manifest(path).height
