@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,10 @@ from hypothesis import settings
 
 # Shared machines are noisy: no per-example time limit (a slow example is not a failing one).
 settings.register_profile("datacur", deadline=None)
-settings.load_profile("datacur")
+# CI (.ci/run sets DATACUR_CI): the same examples on every run, so a result is reproducible;
+# local runs draw new examples each time and keep finding new cases.
+settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True)
+settings.load_profile("ci" if os.environ.get("DATACUR_CI") else "datacur")
 
 CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_manifest.py"
 
