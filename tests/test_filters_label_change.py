@@ -5,6 +5,8 @@ import math
 import numpy as np
 import polars as pl
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from test_filters_frames import ROUTE, STRAIGHT, at_angle, manifest, route_rows
 
 from datacur.errors import ManifestError
@@ -177,6 +179,25 @@ def test_previous_frame_is_by_index_and_route_whatever_the_row_order():
 def test_predecessors_are_row_positions():
     frame = manifest(route_rows(frames=[3, 1, 0, 2, 5]))
     assert predecessors(frame).tolist() == [3, 2, -1, 1, -1]
+
+
+@given(
+    rows=st.lists(st.tuples(st.sampled_from("abc"), st.integers(0, 12)), max_size=40, unique=True),
+    order=st.sampled_from(["sorted", "shuffled", "routes interleaved"]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_predecessors_sorted_fast_path_and_general_path_agree_with_a_lookup(rows, order, seed):
+    rows = sorted(rows)
+    if order == "shuffled":
+        rows = [rows[i] for i in np.random.default_rng(seed).permutation(len(rows))]
+    elif order == "routes interleaved":
+        rows = sorted(rows, key=lambda r: (r[1], r[0]))
+    frame = pl.DataFrame(
+        {"route": [r for r, _ in rows], "frame": [f for _, f in rows]},
+        schema={"route": pl.String, "frame": pl.Int64},
+    )
+    position = {row: i for i, row in enumerate(rows)}
+    assert predecessors(frame).tolist() == [position.get((r, f - 1), -1) for r, f in rows]
 
 
 def test_duplicate_frames_are_a_manifest_error():

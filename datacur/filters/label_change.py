@@ -33,6 +33,20 @@ def predecessors(frame: pl.DataFrame) -> np.ndarray:
 
     ManifestError on duplicate (route, frame) rows, for which "previous frame" is ambiguous.
     """
+    # Fast path, the usual manifest (as written by index): each route's rows together, frames rising.
+    steps = frame.select(
+        same_route=(pl.col("route") == pl.col("route").shift(1)).fill_null(False),
+        step=(pl.col("frame").cast(pl.Int64) - pl.col("frame").cast(pl.Int64).shift(1)).fill_null(-1),
+    )
+    same_route = steps["same_route"].to_numpy()
+    step = steps["step"].to_numpy()
+    route = frame["route"]
+    if (
+        route.null_count() == 0
+        and int((~same_route).sum()) == route.n_unique()  # one run of rows per route
+        and bool((step[same_route] > 0).all())
+    ):
+        return np.where(same_route & (step == 1), np.arange(len(step), dtype=np.int64) - 1, -1)
     order = frame.select(pl.arg_sort_by(["route", "frame"])).to_series().to_numpy().astype(np.int64)
     steps = frame.select(
         pl.col("route").gather(order).alias("route"),
