@@ -33,30 +33,16 @@ def predecessors(frame: pl.DataFrame) -> np.ndarray:
 
     ManifestError on duplicate (route, frame) rows, for which "previous frame" is ambiguous.
     """
-    # Fast path, the usual manifest (as written by index): each route's rows together, frames rising.
-    steps = frame.select(
-        same_route=(pl.col("route") == pl.col("route").shift(1)).fill_null(False),
-        step=(pl.col("frame").cast(pl.Int64) - pl.col("frame").cast(pl.Int64).shift(1)).fill_null(-1),
-    )
-    same_route = steps["same_route"].to_numpy()
-    step = steps["step"].to_numpy()
+    same_route, step = _row_steps(frame)
     route = frame["route"]
-    if (
+    if (  # the usual manifest (as index writes it): each route's rows together, frames rising
         route.null_count() == 0
-        and int((~same_route).sum()) == route.n_unique()  # one run of rows per route
+        and int((~same_route).sum()) == route.n_unique()
         and bool((step[same_route] > 0).all())
     ):
         return np.where(same_route & (step == 1), np.arange(len(step), dtype=np.int64) - 1, -1)
     order = frame.select(pl.arg_sort_by(["route", "frame"])).to_series().to_numpy().astype(np.int64)
-    steps = frame.select(
-        pl.col("route").gather(order).alias("route"),
-        pl.col("frame").cast(pl.Int64).gather(order).alias("frame"),
-    ).select(
-        same_route=(pl.col("route") == pl.col("route").shift(1)).fill_null(False),
-        step=(pl.col("frame") - pl.col("frame").shift(1)).fill_null(-1),
-    )
-    same_route = steps["same_route"].to_numpy()
-    step = steps["step"].to_numpy()
+    same_route, step = _row_steps(frame.select(pl.col("route", "frame").gather(order)))
     duplicates = same_route & (step == 0)
     if duplicates.any():
         raise ManifestError(
@@ -67,6 +53,17 @@ def predecessors(frame: pl.DataFrame) -> np.ndarray:
     result = np.empty(len(order), dtype=np.int64)
     result[order] = np.where(same_route & (step == 1), previous_row, -1)
     return result
+
+
+def _row_steps(frame: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, compared with the row before it: same route? and the frame number's step (-1 for
+    the first row)."""
+    number = pl.col("frame").cast(pl.Int64)
+    steps = frame.select(
+        same_route=(pl.col("route") == pl.col("route").shift(1)).fill_null(False),
+        step=(number - number.shift(1)).fill_null(-1),
+    )
+    return steps["same_route"].to_numpy(), steps["step"].to_numpy()
 
 
 def effective_speed(frame: pl.DataFrame, brake_as_zero: bool = True) -> np.ndarray:
