@@ -332,7 +332,7 @@ def filter_manifest_file(
 
     Only the columns the filters read are loaded to decide; the manifest itself is then streamed
     through in batches, so memory holds the decisions and one batch, not the whole manifest
-    (1M rows: 3.2 GB -> see docs/performance.md).
+    (1M rows: 1.3 GB peak instead of 3.2 GB; docs/performance.md).
     """
     steps = build_chain(filters)
     metadata = read_metadata(path)
