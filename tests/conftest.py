@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -17,7 +15,8 @@ settings.register_profile("datacur", deadline=None)
 settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True)
 settings.load_profile("ci" if os.environ.get("DATACUR_CI") else "datacur")
 
-CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_manifest.py"
+#: Real sample frames from public data (tests/data/README.md says where each comes from).
+DATA = Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture
@@ -35,8 +34,10 @@ def make_dataset(tmp_path_factory):
 
 
 def check_manifest(path: Path, *flags: str) -> None:
-    """Assert that `path` meets the contract, with the checker from ../shared/tools."""
-    if not CHECKER.is_file():
-        pytest.fail(f"contract checker not found at {CHECKER}")
-    result = subprocess.run([sys.executable, str(CHECKER), str(path), *flags], capture_output=True, text=True)
-    assert result.returncode == 0, result.stdout + result.stderr
+    """Assert that `path` meets the contract (datacur's own checker); flags: --filtered, --keep-all."""
+    from datacur.contract import check_manifest as problems_of
+
+    unknown = set(flags) - {"--filtered", "--keep-all"}
+    assert not unknown, f"unknown check flags {unknown}"
+    problems = problems_of(path, filtered="--filtered" in flags, keep_all="--keep-all" in flags)
+    assert problems == [], f"{path} breaks the manifest contract: {problems}"

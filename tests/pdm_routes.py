@@ -7,9 +7,7 @@ import gzip
 import json
 from pathlib import Path
 
-SAMPLE = (
-    Path(__file__).resolve().parents[2] / "shared" / "samples" / "pdm-lite" / "measurements_real_frame.json"
-)
+SAMPLE = Path(__file__).resolve().parent / "data" / "pdm-lite" / "measurements_real_frame.json"
 
 
 def sample_measurements() -> dict:

@@ -13,13 +13,7 @@ from datacur.indexing import detect_format, index_dataset
 from datacur.manifest import read_manifest
 from datacur.scanners.bench2drive import SCANNER, derive_labels
 
-SAMPLE = (
-    Path(__file__).resolve().parents[2]
-    / "shared"
-    / "samples"
-    / "bench2drive"
-    / "anno_real_frame_excerpt.json"
-)
+SAMPLE = Path(__file__).resolve().parent / "data" / "bench2drive" / "anno_real_frame_excerpt.json"
 CLIP = "Accident_Town03_Route156_Weather0"
 
 

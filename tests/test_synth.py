@@ -19,7 +19,7 @@ from datacur.synth import ALL_FOLDERS, FAULT_KINDS, synthesize
 from datacur.synth.motion import DT
 from datacur.synth.routes import SCENARIOS, TOWNS, plan_routes, simulate
 
-SAMPLES = Path(__file__).resolve().parents[2] / "shared" / "samples" / "pdm-lite"
+SAMPLES = Path(__file__).resolve().parent / "data" / "pdm-lite"
 ROUTE_NAME = re.compile(r"^(FAILED_)?(Town\d+(HD)?)_Rep(\d+)_\d+_\d+_route\d+_\d{2}_\d{2}_\d{2}_\d{2}_\d{2}$")
 NULLABLE = {
     "speed_reduced_by_obj_type": str,
