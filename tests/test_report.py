@@ -288,3 +288,23 @@ def test_a_manifest_with_only_invalid_frames(tmp_path):
     text = Path(summary.path).read_text(encoding="utf-8")
     assert "no valid frames, so there are no labels" in text
     assert "The metadata records no lineage." in text
+
+
+def test_compare_with_a_keep_all_manifest_counts_its_kept_frames(dataset, tmp_path):
+    """The summary line and the page agree: a --keep-all manifest's frames after are its kept rows."""
+    from click.testing import CliRunner
+
+    from datacur.cli import cli
+
+    keep_all = read_manifest(dataset["keep_all"])
+    kept = int(keep_all["kept"].sum())
+    assert kept == read_manifest(dataset["filtered"]).height < keep_all.height
+    out = tmp_path / "r.html"
+    summary = write_report(dataset["raw"], out, dataset["keep_all"])
+    assert summary.compared_frames == kept
+    compare = section_text(out.read_text(encoding="utf-8"), "compare")
+    assert f'<div class="value">{kept:,}</div><div class="label">frames after' in compare
+    args = ["report", str(dataset["raw"]), "--compare", str(dataset["keep_all"]), "-o", str(out)]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    assert f" frames against {kept:,} kept, 7 sections" in result.output

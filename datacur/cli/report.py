@@ -30,7 +30,7 @@ class ProgressLine:
 
 def describe(summary: ReportSummary) -> str:
     """The line printed when the report is written."""
-    compared = f" against {summary.compared_frames:,}" if summary.compared_frames is not None else ""
+    compared = f" against {summary.compared_frames:,} kept" if summary.compared_frames is not None else ""
     return (
         f"wrote {summary.path} ({summary.bytes / 1e6:.2f} MB): {summary.frames:,} frames{compared}, "
         f"{len(summary.sections)} sections ({', '.join(summary.sections)}) in {summary.seconds:.1f} s"

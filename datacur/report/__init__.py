@@ -63,7 +63,11 @@ Progress = Callable[[str], None]
 
 @dataclass
 class ReportSummary:
-    """What `write_report` wrote: the file, its size, what it covers, how long it took."""
+    """What `write_report` wrote: the file, its size, what it covers, how long it took.
+
+    `compared_frames` counts the frames the compared manifest keeps (its `kept = true` rows for a
+    --keep-all manifest, else all its rows), as the page's "frames after"; None without a comparison.
+    """
 
     path: Path
     bytes: int
@@ -207,7 +211,7 @@ def write_report(
         path=out,
         bytes=written,
         frames=ctx.frame.height,
-        compared_frames=ctx.other.height if ctx.other is not None else None,
+        compared_frames=changes.kept_rows(ctx.other) if ctx.other is not None else None,
         sections=titles,
         seconds=time.perf_counter() - started,
     )

@@ -83,6 +83,11 @@ def kept_in(base: pl.DataFrame, other: pl.DataFrame) -> pl.Series:
     return joined["kept"].fill_null(False)
 
 
+def kept_rows(frame: pl.DataFrame) -> int:
+    """The frames a manifest keeps: its `kept = true` rows for a --keep-all manifest, else every row."""
+    return int(frame["kept"].fill_null(False).sum()) if "kept" in frame.columns else frame.height
+
+
 def kept_column(frame: pl.DataFrame) -> pl.Series | None:
     """The frame's own kept flags: `kept` of a --keep-all manifest, True for a filtered one, else None."""
     if "kept" in frame.columns:

@@ -93,7 +93,7 @@ def compare_section(ctx: Context) -> Section:
     base, other = ctx.frame, ctx.other
     kept = changes.kept_in(base, other)
     kept_rows = int(kept.sum())
-    other_rows = int(other["kept"].sum()) if "kept" in other.columns else other.height
+    other_rows = changes.kept_rows(other)
     step = changes.filter_step(ctx.other_metadata) or {}
     epochs = step.get("epoch_factor")
     body = [
