@@ -308,3 +308,38 @@ def test_compare_with_a_keep_all_manifest_counts_its_kept_frames(dataset, tmp_pa
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
     assert f" frames against {kept:,} kept, 7 sections" in result.output
+
+
+def routes_drop_table(text: str) -> dict[str, int]:
+    """The Routes section's tfpp table: reason -> frames."""
+    routes = section_text(text, "routes")
+    rows = {
+        reason: int(frames.replace(",", ""))
+        for reason, frames in re.findall(
+            r'<tr><td><code>(\w+)</code></td><td class="num">[\d,]+</td><td class="num">([\d,]+)</td>', routes
+        )
+    }
+    return {reason: frames for reason, frames in rows.items() if frames}
+
+
+def test_routes_table_agrees_with_the_filter_waterfall(tmp_path):
+    """Frames per tfpp reason are the route-policy step's numbers; the invalid frames are said apart."""
+    manifest = write_test_manifest(tmp_path / "m.parquet", routes=15, frames=60, invalid_share=0.1)
+    filtered, report = filter_manifest_file(manifest, tmp_path / "f.parquet")
+    write_report(manifest, tmp_path / "r.html", filtered)
+    text = (tmp_path / "r.html").read_text(encoding="utf-8")
+    step = next(s for s in report.steps if s.name == "route-policy")
+    assert routes_drop_table(text) == {rule: n for rule, n in step.reasons.items() if n}
+    assert f'{step.dropped:,}</div><div class="label">valid frames in those routes' in text
+    keep_all, _ = filter_manifest_file(manifest, tmp_path / "k.parquet", keep_all=True)
+    frame = read_manifest(keep_all)
+    routes = frame.filter(pl.col("drop_reason") == "route-policy")["route"].unique()
+    dropped = frame.filter(pl.col("route").is_in(routes.implode()))
+    invalid = int((~dropped["valid"]).sum())
+    assert invalid > 0  # the difference the note explains
+    assert f"These routes also hold {invalid:,} invalid frames ({dropped.height:,} frames in all)" in text
+    compare = section_text(text, "compare")
+    assert (
+        f'<td><code>route-policy</code></td><td class="num">{step.rows_in:,}</td><td class="num">{step.dropped:,}'
+        in compare
+    )

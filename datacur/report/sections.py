@@ -92,7 +92,7 @@ def routes_section(ctx: Context) -> Section:
     statuses = aggregate.status_breakdown(routes)
     groups = dict(routes.group_by("status_group").len().iter_rows())
     reasons = aggregate.policy_input(routes).select(
-        "route", "frames_in_manifest", policy_reason("tfpp").alias("drop_reason")
+        "route", "frames_in_manifest", "valid_in_manifest", policy_reason("tfpp").alias("drop_reason")
     )
     drops = aggregate.policy_drops(reasons)
     dropped = reasons.filter(pl.col("drop_reason").is_not_null())
@@ -111,7 +111,7 @@ def routes_section(ctx: Context) -> Section:
                     "warn" if groups.get("no results") else "good",
                 ),
                 (count(dropped.height), "routes the tfpp policy drops", "warn" if dropped.height else "good"),
-                (count(int(dropped["frames_in_manifest"].sum())), "frames in those routes"),
+                (count(int(dropped["valid_in_manifest"].sum())), "valid frames in those routes"),
             ]
         ),
     ]
@@ -140,7 +140,7 @@ def routes_section(ctx: Context) -> Section:
     )
     body.append(heading("Routes the tfpp policy would drop, and why"))
     if drops.height:
-        frames = dict(dropped.group_by("drop_reason").agg(pl.col("frames_in_manifest").sum()).iter_rows())
+        frames = dict(dropped.group_by("drop_reason").agg(pl.col("valid_in_manifest").sum()).iter_rows())
         rows = [
             [
                 code(r["drop_reason"]),
@@ -150,7 +150,9 @@ def routes_section(ctx: Context) -> Section:
             ]
             for r in drops.iter_rows(named=True)
         ]
-        body.append(table(["reason", "routes", "frames", "example routes"], rows, [False, True, True, False]))
+        headers = ["reason", "routes", "valid frames", "example routes"]
+        body.append(table(headers, rows, [False, True, True, False]))
+        body.append(paragraph(_valid_frames_text(dropped), "note"))
     else:
         body.append(paragraph("None: TF++'s loader rule keeps every route.", "note"))
     body.append(paragraph(_POLICY_TEXT, "note"))
@@ -162,6 +164,22 @@ def routes_section(ctx: Context) -> Section:
         )
     )
     return Section("routes", "Routes", "\n".join(body))
+
+
+def _valid_frames_text(dropped: pl.DataFrame) -> str:
+    """Why the frames above are valid frames, and how many invalid ones the dropped routes also hold."""
+    valid = int(dropped["valid_in_manifest"].sum())
+    invalid = int(dropped["frames_in_manifest"].sum()) - valid
+    text = (
+        "Frames are counted as datacur filter's route-policy step sees them: valid frames only, because "
+        "its valid step drops invalid frames first, so these numbers match the filter waterfall."
+    )
+    if invalid:
+        text += (
+            f" These routes also hold {invalid:,} invalid frame{'s' if invalid != 1 else ''} "
+            f"({valid + invalid:,} frames in all), counted by the filter as dropped by valid."
+        )
+    return text
 
 
 _POLICY_TEXT = (
