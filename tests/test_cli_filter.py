@@ -146,7 +146,7 @@ def test_filter_chain_is_exactly_the_given_filters(raw, tmp_path):
     assert set(dropped["drop_reason"]) == {"towns", "stride"}
     filters = read_metadata(out)["lineage"][-1]["parameters"]["filters"]
     assert filters == [
-        {"name": "towns", "params": {"include": [], "exclude": ["Town13"]}},
+        {"name": "towns", "params": {"include": [], "exclude": ["Town13"], "strict": True}},
         {"name": "stride", "params": {"step": 4, "offset": 1}},
     ]
 
@@ -249,6 +249,10 @@ def test_list_filters():
         (["--filter", "label-change:angle_threshold=abc"], "expected a number"),
         (["--filter", "towns"], "needs include= or exclude="),
         (["--filter", "towns:Town13"], "expected key=value"),
+        (["--filter", "towns:exclude=town13"], "exclude='town13' (did you mean 'Town13'?)"),
+        (["--filter", "towns:include=Town12,Town99"], "the manifest's towns: Town12, Town13 "),
+        (["--filter", "recipe", "--filter", "scenarios:include=scenario1"], "did you mean 'Scenario1'?"),
+        (["--filter", "repetitions:exclude=3"], "repetitions not in the manifest: exclude=3;"),
         (["--filter", "recipe:keep=1"], "the recipe has no option 'keep'"),
         (["--filter", "recipe:keep_random=0.2", "--keep-random", "0.3"], "both set keep_random"),
         (["--filter", "valid", "--skip-first", "5"], "no skip-first filter"),
@@ -261,6 +265,22 @@ def test_bad_options_are_usage_errors(raw, args, message):
     assert message in result.output
     assert "Traceback" not in result.output
     assert not raw.with_name("raw.filtered.parquet").exists()
+
+
+def test_a_town_the_manifest_lacks_is_a_usage_error_with_a_did_you_mean(raw, tmp_path):
+    out = tmp_path / "out.parquet"
+    result = run(raw, "-o", out, "--filter", "recipe", "--filter", "towns:exclude=town13")
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith("Usage: cli filter [OPTIONS] MANIFEST")  # CliRunner: prog "cli"
+    assert result.output.strip().splitlines()[-1] == (
+        "Error: Invalid value for '--filter': filter 'towns': towns not in the manifest: "
+        "exclude='town13' (did you mean 'Town13'?); the manifest's towns: Town12, Town13 "
+        "(strict=false allows absent towns)"
+    )
+    assert not out.exists()
+    result = run(raw, "-o", out, "--filter", "towns:exclude=town13,strict=false")
+    assert result.exit_code == 0, result.output
+    assert read_manifest(out).height == read_manifest(raw).height  # nothing withheld, as asked
 
 
 def test_missing_input_is_a_usage_error(tmp_path):

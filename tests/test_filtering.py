@@ -150,7 +150,7 @@ def test_recipe_entry_expands_in_a_chain():
 def test_build_chain_entries():
     steps = build_chain(["towns:exclude=Town13", ("stride", {"step": 4}), ("valid", None)])
     assert [(s.name, s.params) for s in steps] == [
-        ("towns", {"include": [], "exclude": ["Town13"]}),
+        ("towns", {"include": [], "exclude": ["Town13"], "strict": True}),
         ("stride", {"step": 4, "offset": 0}),
         ("valid", {}),
     ]

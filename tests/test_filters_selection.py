@@ -5,6 +5,7 @@ import pytest
 from test_filters_frames import manifest, route_rows
 
 from datacur.errors import PluginError
+from datacur.filters.base import UnknownValueError, closest
 from datacur.plugins import FILTERS, load_plugin
 
 
@@ -94,3 +95,64 @@ def test_repetitions_are_integers():
 def test_selection_needs_a_list(name):
     with pytest.raises(PluginError, match="needs include= or exclude="):
         load_plugin(FILTERS, name).parse_params({})
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "unknown", "hint"),
+    [
+        ("towns", {"exclude": "town13"}, "'town13'", "did you mean 'Town13'?"),  # case first
+        ("towns", {"include": "Town12,Twon13"}, "'Twon13'", "did you mean 'Town13'?"),
+        ("scenarios", {"include": "acident"}, "'acident'", "did you mean 'Accident'?"),
+        ("scenarios", {"exclude": "NOSCENARIOS"}, "'NOSCENARIOS'", "did you mean 'noScenarios'?"),
+        ("repetitions", {"include": "0,7"}, "include=7", None),
+        ("repetitions", {"exclude": "5"}, "exclude=5", None),
+    ],
+)
+def test_values_the_manifest_lacks_are_refused_with_a_did_you_mean(name, params, unknown, hint):
+    with pytest.raises(UnknownValueError) as caught:
+        kept(name, selection_frame(), **params)
+    message = str(caught.value)
+    assert message.startswith(f"filter {name!r}: {name} not in the manifest: ")
+    assert unknown in message
+    assert (hint in message) if hint else ("did you mean" not in message)
+    known = {
+        "towns": "the manifest's towns: Town10HD, Town12, Town13 ",
+        "scenarios": "the manifest's scenarios: Accident, noScenarios ",
+        "repetitions": "the manifest's repetitions: 0, 1, 2 ",
+    }[name]
+    assert known in message and "strict=false" in message
+    assert isinstance(caught.value, PluginError)  # still a datacur error for library callers
+
+
+def test_unknown_value_error_names_each_parameter_and_the_values():
+    with pytest.raises(UnknownValueError) as caught:
+        kept("towns", selection_frame(), include="Town12,town12,Town99", exclude="Town13,x")
+    message = str(caught.value)
+    assert "include='town12' (did you mean 'Town12'?), 'Town99'; exclude='x'" in message
+    assert caught.value.unknown == ["Town99", "town12", "x"]
+    assert caught.value.known == ["Town10HD", "Town12", "Town13"]
+
+
+def test_strict_false_allows_values_the_manifest_lacks():
+    rows, why = kept("towns", selection_frame(), exclude="Town13,Town99", strict="false")
+    assert rows["town"].to_list() == ["Town12", "Town10HD", None] and why == ["excluded"]
+    rows, _ = kept("repetitions", selection_frame(), include="7", strict=False)
+    assert rows.height == 0
+
+
+def test_an_empty_manifest_or_one_without_values_and_known_values():
+    assert kept("towns", selection_frame().head(0), exclude="Town99")[0].height == 0  # nothing to check
+    no_towns = selection_frame().with_columns(town=pl.lit(None, pl.String))
+    with pytest.raises(UnknownValueError, match="the manifest has no town values"):
+        kept("towns", no_towns, exclude="Town13")
+    for name, params in [("towns", {"include": "Town12"}), ("repetitions", {"exclude": "1,2"})]:
+        kept(name, selection_frame(), **params)  # every listed value is present: no error
+
+
+def test_closest_prefers_a_case_insensitive_match_then_difflib():
+    known = ["Town01", "Town12", "Town13", "Town10HD"]
+    assert closest("town13", known) == "Town13"
+    assert closest("TOWN10hd", known) == "Town10HD"
+    assert closest("Twon12", known) == "Town12"
+    assert closest("Town99", known) is None and closest("xyz", known) is None
+    assert closest(7, [0, 1, 2]) is None and closest(1, [0, 1, 2]) == 1

@@ -18,6 +18,7 @@ from datacur.filtering import (
     filter_manifest_file,
     format_waterfall,
 )
+from datacur.filters.base import UnknownValueError
 from datacur.filters.route_policy import POLICIES
 from datacur.plugins import FILTERS, load_plugin, plugin_names
 
@@ -167,6 +168,9 @@ def filter_command(
     """Filter MANIFEST: by default the paper's recipe (valid, route-policy tfpp, skip-first 10,
     label-change 0.1 m/s / 0.5 deg keeping 14% of the rest, seed 0). Prints the waterfall."""
     steps = _chain(ctx, specs, options)
-    target, report = filter_manifest_file(manifest, output, steps, seed=seed, keep_all=keep_all)
+    try:
+        target, report = filter_manifest_file(manifest, output, steps, seed=seed, keep_all=keep_all)
+    except UnknownValueError as error:  # a value the manifest lacks is a typo in the command line
+        raise click.BadParameter(str(error), param_hint="'--filter'") from None
     click.echo(format_waterfall(report))
     click.echo(f"wrote {target}")

@@ -6,6 +6,7 @@ A filter is an object registered in the `datacur.filters` entry-point group. The
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -15,6 +16,34 @@ import numpy as np
 import polars as pl
 
 from datacur.errors import PluginError
+
+
+class UnknownValueError(PluginError):
+    """A filter parameter names a value the manifest does not have (e.g. `towns:exclude=town13`).
+
+    A usage error: `datacur filter` reports it with click's usage message and exit 2. `unknown`
+    holds the values not found, `known` the values the manifest has.
+    """
+
+    def __init__(self, message: str, unknown: Sequence[Any] = (), known: Sequence[Any] = ()):
+        super().__init__(message)
+        self.unknown, self.known = list(unknown), list(known)
+
+
+#: difflib similarity a did-you-mean needs (0.75: `Twon13` -> `Town13`, but `Town99` suggests nothing).
+CLOSE_ENOUGH = 0.75
+
+
+def closest(value: Any, known: Sequence[Any]) -> Any | None:
+    """The known value `value` most likely meant: a case-insensitive match first, then difflib's
+    closest (case-insensitive) match at CLOSE_ENOUGH, else None."""
+    text = str(value).casefold()
+    folded = {str(item).casefold(): item for item in reversed(known)}  # the first wins on ties
+    if text in folded:
+        return folded[text]
+    close = difflib.get_close_matches(text, list(folded), n=1, cutoff=CLOSE_ENOUGH)
+    return folded[close[0]] if close else None
+
 
 #: Parameter kinds a filter can declare.
 KINDS = ("float", "int", "bool", "str", "list[str]", "list[int]")
