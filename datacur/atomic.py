@@ -1,4 +1,10 @@
-"""Atomic writes: a temporary file in the target folder, renamed over the target only when complete."""
+"""Output paths: checked and created the same way by every command, then written atomically.
+
+`check_output_file` refuses a path that cannot become a file (an existing folder, or a parent that
+is a file); `make_parent_folders` also creates the missing parent folders; `atomic_path` writes to a
+temporary file in the target folder, renamed over the target only when complete. `make_output_folder`
+is the same for an output folder (`datacur synth`).
+"""
 
 from __future__ import annotations
 
@@ -17,16 +23,60 @@ def _umask() -> int:
     return mask
 
 
+def _blocking_file(folder: Path) -> Path | None:
+    """The nearest existing ancestor of `folder` (itself included) if it is not a folder, else None."""
+    for candidate in (folder, *folder.parents):
+        if candidate.exists() or candidate.is_symlink():
+            return None if candidate.is_dir() else candidate
+    return None
+
+
+def check_output_file(path: str | os.PathLike, example: str = "output") -> Path:
+    """`path` as a Path if it can become a file; OutputError (one line) if it is an existing folder
+    (the message suggests `path / example`) or if one of its parents is a file. Creates nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"cannot write {path}: it is a folder; give a file name such as {path / example}")
+    blocker = _blocking_file(path.parent)
+    if blocker is not None:
+        raise OutputError(f"cannot write {path}: {blocker} is a file, not a folder")
+    return path
+
+
+def make_parent_folders(path: str | os.PathLike, example: str = "output") -> Path:
+    """check_output_file, then create the missing parent folders of `path` (as `mkdir -p`)."""
+    path = check_output_file(path, example)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
+    return path
+
+
+def make_output_folder(path: str | os.PathLike) -> Path:
+    """Create the folder `path` and its missing parents; OutputError if it or a parent is a file."""
+    path = Path(path)
+    blocker = _blocking_file(path)
+    if blocker is not None:
+        what = "it is a file" if blocker == path else f"{blocker} is a file, not a folder"
+        raise OutputError(f"cannot write {path}: {what}")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"cannot write {path}: {error.strerror or error}") from None
+    return path
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path`, on any error it is removed.
 
-    The result gets the permissions a plain `open(path, "w")` would give (mkstemp makes files 0600).
-    OSErrors become OutputError("cannot write PATH: ...").
+    Missing parent folders are created (make_parent_folders). The result gets the permissions a
+    plain `open(path, "w")` would give (mkstemp makes files 0600). OSErrors become
+    OutputError("cannot write PATH: ...").
     """
-    path = Path(path)
+    path = make_parent_folders(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         os.close(fd)
     except OSError as error:

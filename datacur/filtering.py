@@ -24,6 +24,7 @@ from datacur.errors import PluginError
 from datacur.filters.base import Filter, FilterResult, parse_filter_spec
 from datacur.manifest import (
     ManifestWriter,
+    check_replaceable,
     lineage_step,
     read_manifest,
     read_metadata,
@@ -335,6 +336,8 @@ def filter_manifest_file(
     (1M rows: 1.3 GB peak instead of 3.2 GB; docs/performance.md).
     """
     steps = build_chain(filters)
+    target = Path(output) if output is not None else default_output(path)
+    check_replaceable(target)  # before the work; the write creates missing folders
     metadata = read_metadata(path)
     source = pq.ParquetFile(path)
     names = source.schema_arrow.names
@@ -358,7 +361,6 @@ def filter_manifest_file(
     summary = {k: v for k, v in report.to_dict().items() if k not in ("rows_in", "rows_out")}
     rows_out = report.rows_in if keep_all else report.rows_out
     step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)
-    target = Path(output) if output is not None else default_output(path)
     with ManifestWriter(target, schema) as writer:
         offset = 0
         for batch in source.iter_batches(batch_size=STREAM_BATCH_ROWS, columns=inputs):

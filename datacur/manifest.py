@@ -17,8 +17,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from datacur import __version__
-from datacur.atomic import atomic_path
+from datacur.atomic import atomic_path, check_output_file
 from datacur.errors import ManifestError, OutputError
+from datacur.scanners.walk import disk_path  # noqa: F401  (re-exported: datacur.disk_path)
 from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exported)
 
 if TYPE_CHECKING:  # polars is imported where it is used: `datacur index` and its workers do without it
@@ -47,7 +48,7 @@ REQUIRED_COLUMNS = (
 
 
 def new_metadata(fmt: str, roots: Sequence[str], fps: float, routes: list[dict], lineage: list[dict]) -> dict:
-    """The `datacur` metadata document of a freshly indexed manifest."""
+    """The `datacur` metadata document of a freshly indexed manifest (`roots`: absolute paths)."""
     return {
         "schema_version": SCHEMA_VERSION,
         "datacur_version": __version__,
@@ -77,6 +78,37 @@ def lineage_step(
 def with_lineage(metadata: dict, step: dict) -> dict:
     """A copy of `metadata` with `step` appended to its lineage."""
     return {**metadata, "lineage": [*metadata.get("lineage", []), step]}
+
+
+# --- paths --------------------------------------------------------------------------------------
+
+
+def path_expr(column: str, metadata: dict) -> pl.Expr:
+    """A polars expression for the absolute paths of the `*_path` column `column`, named `column`.
+
+    The path columns are relative to the row's dataset root; `datacur index` records the roots as
+    absolute paths, so the result does not depend on the working folder. With one root the frame
+    needs only `column`; with several it also needs the `root` column. Null where `column` is null.
+    `metadata` is the manifest's metadata (`read_metadata`). Example::
+
+        frame.with_columns(path_expr("rgb_path", read_metadata(path)))
+
+    Paths are as the manifest writes them: a name that is not valid UTF-8 has its undecodable bytes
+    as `\\xHH`, and a backslash doubled; `disk_path(text)` gives the path to open (the same text
+    for every other name). ManifestError for a manifest whose roots are not absolute (indexed
+    before datacur recorded absolute roots): re-index it.
+    """
+    import polars as pl
+
+    roots = metadata.get("roots") or [metadata.get("root")]
+    if not all(isinstance(root, str) and os.path.isabs(root) for root in roots):
+        raise ManifestError(
+            f"the manifest records its dataset root(s) {roots} as given, not as absolute paths; "
+            "re-index it with `datacur index` to resolve its paths from any folder"
+        )
+    if len(roots) == 1:
+        return pl.concat_str([pl.lit(roots[0].rstrip("/") + "/"), pl.col(column)]).alias(column)
+    return pl.concat_str([pl.col("root"), pl.lit("/"), pl.col(column)]).alias(column)
 
 
 # --- reading ------------------------------------------------------------------------------------
@@ -144,6 +176,18 @@ def require_columns(
         )
 
 
+def no_rows(source: str | os.PathLike | None = None) -> str:
+    """The one wording for a manifest without rows, `[SOURCE: ]the manifest has no rows`: `filter`
+    warns with it (and writes the empty manifest), `weights` and `report` refuse with it."""
+    return f"{source}: the manifest has no rows" if source is not None else "the manifest has no rows"
+
+
+def require_rows(rows: int, action: str, source: str | os.PathLike | None = None) -> None:
+    """ManifestError `[SOURCE: ]the manifest has no rows; there is nothing to ACTION` when `rows` is 0."""
+    if rows == 0:
+        raise ManifestError(f"{no_rows(source)}; there is nothing to {action}")
+
+
 # --- writing ------------------------------------------------------------------------------------
 
 
@@ -181,14 +225,12 @@ def _encode_metadata(metadata: dict) -> bytes:
 
 
 def check_replaceable(output: Path) -> None:
-    """OutputError if `output` exists and is not a datacur manifest: a typo in -o must not destroy data.
+    """OutputError if `output` exists and is not a datacur manifest: a typo in -o must not destroy data;
+    and if it cannot become a file (an existing folder, a parent that is a file: check_output_file).
 
     A manifest of another schema version may be replaced: re-indexing is how it is upgraded.
     """
-    if output.exists() and not output.is_file():
-        raise OutputError(
-            f"cannot write {output}: it is a folder; give a file name such as {output / 'manifest.parquet'}"
-        )
+    check_output_file(output, "manifest.parquet")
     if not output.is_file():
         return
     try:

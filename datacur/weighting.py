@@ -21,7 +21,7 @@ from datacur.analyzers.base import LabelTable, parse_spec, resolve_parameters
 from datacur.atomic import write_bytes_atomically
 from datacur.errors import DatacurError, ManifestError, PluginError
 from datacur.labels import SPEED_CLASSES, label_problems, speed_class_index, two_hot_parts, validate_classes
-from datacur.manifest import require_columns
+from datacur.manifest import require_columns, require_rows
 from datacur.plugins import ANALYZERS, load_plugin
 
 #: Analyzers run when none are named.
@@ -106,8 +106,7 @@ def label_table(frame: pl.DataFrame, classes: Sequence[float] = SPEED_CLASSES) -
     """
     array = _classes(classes)
     require_columns(frame.columns, LABEL_COLUMNS, "weighting")
-    if frame.height == 0:
-        raise ManifestError("the manifest has no rows; there is nothing to weight")
+    require_rows(frame.height, "weight")
     valid = _true(frame, "valid")
     kept = _true(frame, "kept") if "kept" in frame.columns else np.ones(frame.height, dtype=bool)
     eligible = valid & kept

@@ -72,12 +72,14 @@ def test_missing_file_is_a_usage_error(manifests, tmp_path, where):
     assert "Usage:" in result.output
 
 
-def test_folders_are_usage_errors(manifests, tmp_path):
+def test_a_folder_as_manifest_is_a_usage_error_as_output_exit_1(manifests, tmp_path):
     raw, _ = manifests
     assert run(str(tmp_path)).exit_code == 2
     result = run(str(raw), "-o", str(tmp_path))
-    assert result.exit_code == 2
-    assert "is a directory" in result.output
+    assert result.exit_code == 1
+    assert result.output == (
+        f"error: cannot write {tmp_path}: it is a folder; give a file name such as {tmp_path / 'report.html'}\n"
+    )
 
 
 @pytest.mark.parametrize("where", ["manifest", "compare"])
@@ -101,13 +103,22 @@ def test_missing_columns_exit_1(tmp_path):
     assert result.output.count("\n") == 1
 
 
+def test_missing_output_folders_are_created(manifests, tmp_path):
+    raw, _ = manifests
+    out = tmp_path / "no" / "such" / "report.html"
+    result = run(str(raw), "-o", str(out))
+    assert result.exit_code == 0, result.output
+    assert out.is_file() and result.output.startswith(f"wrote {out} (")
+
+
 def test_unwritable_output_exits_1(manifests, tmp_path):
     raw, _ = manifests
+    (tmp_path / "no").write_text("")
     result = run(str(raw), "-o", str(tmp_path / "no" / "such" / "report.html"))
     assert result.exit_code == 1
     assert result.output.startswith("error: cannot write")
     assert result.output.count("\n") == 1
-    assert not (tmp_path / "no").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["no"]
 
 
 def test_progress_line_rewrites_one_line_and_clears_it(capsys):

@@ -125,8 +125,9 @@ def test_missing_out_dir_is_a_usage_error():
     assert result.exit_code == 2 and "OUT_DIR" in result.output
 
 
-def test_out_dir_that_is_a_file(tmp_path):
+def test_out_dir_that_is_a_file(tmp_path):  # an output problem, as for every command: exit 1
     target = tmp_path / "file.txt"
     target.write_text("x")
     result = _run(str(target), "--routes", "1", *SMALL)
-    assert result.exit_code == 2
+    assert result.exit_code == 1
+    assert result.output.startswith(f"error: {target} is not an empty directory")

@@ -259,14 +259,13 @@ def test_empty_manifest(tmp_path):
 
 def test_unwritable_output_leaves_nothing(tmp_path):
     manifest = write_test_manifest(tmp_path / "m.parquet", routes=2, frames=10)
-    with pytest.raises(OutputError, match="does not exist"):
-        write_report(manifest, tmp_path / "missing" / "r.html")
     with pytest.raises(OutputError, match="it is a folder"):
         write_report(manifest, tmp_path)
     (tmp_path / "file").write_text("")
-    with pytest.raises(OutputError):
+    with pytest.raises(OutputError, match="file is a file, not a folder"):
         write_report(manifest, tmp_path / "file" / "r.html")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "m.parquet"]
+    assert write_report(manifest, tmp_path / "missing" / "r.html").path.is_file()  # folders created
 
 
 def test_failure_keeps_an_existing_report(tmp_path):

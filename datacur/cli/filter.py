@@ -94,7 +94,7 @@ def _chain(ctx: click.Context, specs: tuple[str, ...], options: dict) -> list[St
 @click.option(
     "-o",
     "--output",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     help="Output manifest [default: <input stem>.filtered.parquet beside the input].",
 )
 @click.option(

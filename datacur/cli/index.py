@@ -29,7 +29,7 @@ class _FormatChoice(click.ParamType):
 @click.option(
     "-o",
     "--output",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     help="Manifest to write [default: manifests/<root folder name>.parquet].",
 )
 @click.option(
@@ -73,3 +73,10 @@ def index_command(
         f"{summary.empty_routes} routes without frames, {summary.route_errors} with route errors; "
         f"{summary.seconds:.1f} s -> {summary.output}"
     )
+    if summary.undecodable_names:
+        click.echo(
+            f"warning: {summary.undecodable_names} names in {summary.undecodable_routes} routes are not "
+            "valid UTF-8 (route folders, files in sensor folders); the manifest writes such bytes as "
+            "\\xHH, datacur.disk_path(path) gives the path on disk (docs/manifest.md)",
+            err=True,
+        )

@@ -47,7 +47,7 @@ def describe(summary: ReportSummary) -> str:
 @click.option(
     "-o",
     "--output",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     help="HTML file to write [default: <manifest stem>.report.html beside the manifest].",
 )
 def report_command(manifest: Path, compare: Path | None, output: Path | None) -> None:

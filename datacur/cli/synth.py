@@ -27,7 +27,7 @@ def _sensors(ctx: click.Context, param: click.Parameter, value: str) -> tuple[st
 
 
 @click.command("synth")
-@click.argument("out_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.argument("out_dir", type=click.Path(path_type=Path))
 @click.option(
     "--routes", type=click.IntRange(min=1), default=20, show_default=True, help="Route folders to write."
 )

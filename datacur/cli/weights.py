@@ -8,9 +8,11 @@ from typing import Any
 import click
 import polars as pl
 
+from datacur.atomic import check_output_file
 from datacur.errors import DatacurError
 from datacur.labels import SPEED_CLASSES, validate_classes
 from datacur.manifest import (
+    check_replaceable,
     lineage_step,
     read_manifest,
     read_metadata,
@@ -104,7 +106,7 @@ def render(document: dict[str, Any]) -> str:
 @click.option(
     "-o",
     "--output",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     help="Weights JSON to write [default: <manifest stem>.weights.json beside the manifest].",
 )
 @click.option(
@@ -124,7 +126,7 @@ def render(document: dict[str, Any]) -> str:
 @click.option(
     "--write-column",
     "column_output",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(path_type=Path),
     metavar="OUT.parquet",
     help="Also write the manifest with a per-frame sample_weight column (sample-weights analyzer).",
 )
@@ -139,6 +141,10 @@ def weights_command(
     specs = analyzers or DEFAULT_ANALYZERS
     if column_output is not None and not makes_columns(specs):
         specs = (*specs, "sample-weights")
+    output = output or default_output(manifest)
+    check_output_file(output, "weights.json")  # before the work; the writes create missing folders
+    if column_output is not None:
+        check_replaceable(column_output)
     metadata = read_metadata(manifest)
     if column_output is not None:
         frame = read_manifest(manifest)
@@ -147,7 +153,6 @@ def weights_command(
         present = set(lazy.collect_schema().names())
         frame = lazy.select([c for c in needed_columns(specs) if c in present]).collect()
     document = {"manifest": str(manifest), **compute_weights(frame, specs, classes)}
-    output = output or default_output(manifest)
     written = []
     if column_output is not None:
         columns = weight_columns(frame, specs, classes)

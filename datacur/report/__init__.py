@@ -18,10 +18,9 @@ import polars as pl
 import pyarrow.parquet as pq
 
 from datacur import __version__
-from datacur.atomic import write_bytes_atomically
-from datacur.errors import ManifestError, OutputError
+from datacur.atomic import check_output_file, write_bytes_atomically
 from datacur.filters.label_change import label_change_mask, label_columns
-from datacur.manifest import read_manifest, read_metadata, require_columns
+from datacur.manifest import read_manifest, read_metadata, require_columns, require_rows
 from datacur.report import aggregate, changes, filter_sections, sections
 from datacur.report.context import Context
 from datacur.report.html import page
@@ -194,15 +193,9 @@ def write_report(
     """
     started = time.perf_counter()
     out = Path(out_path)
-    if out.is_dir():
-        raise OutputError(
-            f"cannot write {out}: it is a folder; give a file name such as {out / 'report.html'}"
-        )
-    if not out.parent.is_dir():
-        raise OutputError(f"cannot write {out}: folder {out.parent} does not exist")
+    check_output_file(out, "report.html")  # before the work; the write creates missing folders
     ctx = build_context(manifest_path, compare_path, progress)
-    if ctx.frame.height == 0:
-        raise ManifestError(f"{manifest_path}: the manifest has no rows; there is nothing to report")
+    require_rows(ctx.frame.height, "report", manifest_path)
     text, titles = render_report(ctx, progress)
     if progress:
         progress(f"writing {out.name}")

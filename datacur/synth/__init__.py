@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from datacur.atomic import make_output_folder
 from datacur.errors import DatacurError, OutputError
 from datacur.synth.faults import FAULT_KINDS, Fault, plan_faults
 from datacur.synth.records import frame_records
@@ -123,7 +124,7 @@ def synthesize(
         raise OutputError(
             f"{root} is not an empty directory; choose a new output directory or empty it first"
         )
-    root.mkdir(parents=True, exist_ok=True)
+    make_output_folder(root)
 
     specs = plan_routes(np.random.default_rng(seed), routes, tuple(frames), nested)
     plan = plan_faults(np.random.default_rng([seed, 7]), [spec.frames for spec in specs], faults)
