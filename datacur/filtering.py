@@ -26,6 +26,7 @@ from datacur.manifest import (
     ManifestWriter,
     check_replaceable,
     lineage_step,
+    no_rows,
     read_manifest,
     read_metadata,
     require_columns,
@@ -372,6 +373,21 @@ def filter_manifest_file(
             writer.write(table if keep_all else table.filter(part.column("kept")))
         writer.metadata = with_lineage(metadata, step)
     return target, report
+
+
+def empty_output_warning(
+    report: FilterReport, source: str | os.PathLike, keep_all: bool = False
+) -> str | None:
+    """What `datacur filter` warns about (the output is still written, exit 0), else None: the input
+    manifest has no rows (the no-rows wording `weights` and `report` refuse with), or the chain kept
+    none of its rows. A filter step in a pipeline should not fail on an empty shard; the next step
+    that needs frames (`weights`, `report`) refuses."""
+    if report.rows_in == 0:
+        return f"{no_rows(source)}; wrote an empty manifest"
+    if report.rows_out == 0:
+        written = f"all {report.rows_in:,} rows with kept = false" if keep_all else "an empty manifest"
+        return f"{source}: the filters kept none of the manifest's {report.rows_in:,} rows; wrote {written}"
+    return None
 
 
 def format_waterfall(report: FilterReport) -> str:

@@ -332,3 +332,48 @@ def test_on_a_synthesized_dataset(make_dataset, tmp_path):
     frame = read_manifest(tmp_path / "raw.filtered.parquet")
     assert frame.filter(~pl.col("valid"))["kept"].sum() == 0
     assert frame.filter(pl.col("frame") < 10)["kept"].sum() == 0
+
+
+def test_an_empty_manifest_is_written_with_a_warning(raw, tmp_path):
+    empty = write(read_manifest(raw).head(0), tmp_path / "empty.parquet")
+    out = tmp_path / "out.parquet"
+    result = run(empty, "-o", out)
+    assert result.exit_code == 0, result.output
+    assert result.stderr == f"warning: {empty}: the manifest has no rows; wrote an empty manifest\n"
+    assert result.stdout.strip().endswith(f"wrote {out}")
+    check_manifest(out, "--filtered")
+    assert read_manifest(out).height == 0 and read_metadata(out)["lineage"][-1]["rows_in"] == 0
+
+
+@pytest.mark.parametrize("keep_all", [False, True])
+def test_a_chain_that_keeps_nothing_warns(raw, tmp_path, keep_all):
+    out = tmp_path / "out.parquet"
+    chain = ["--filter", "towns:include=Town12", "--filter", "towns:exclude=Town12"]
+    result = run(raw, "-o", out, *chain, *(["--keep-all"] if keep_all else []))
+    assert result.exit_code == 0, result.output
+    rows = read_manifest(raw).height
+    written = f"all {rows:,} rows with kept = false" if keep_all else "an empty manifest"
+    assert result.stderr == (
+        f"warning: {raw}: the filters kept none of the manifest's {rows:,} rows; wrote {written}\n"
+    )
+    assert read_manifest(out).height == (rows if keep_all else 0)
+
+
+def test_no_warning_when_rows_are_kept(raw, tmp_path):
+    result = run(raw, "-o", tmp_path / "out.parquet")
+    assert result.exit_code == 0 and result.stderr == ""
+
+
+def test_filter_weights_and_report_word_an_empty_manifest_alike(raw, tmp_path):
+    """filter writes the empty manifest and warns; weights and report refuse (exit 1), same words."""
+    empty = write(read_manifest(raw).head(0), tmp_path / "empty.parquet")
+    said = {"filter": run(empty, "-o", tmp_path / "out.parquet").stderr}
+    for command in ("weights", "report"):
+        result = CliRunner().invoke(cli, [command, str(empty), "-o", str(tmp_path / command)])
+        assert result.exit_code == 1 and not (tmp_path / command).exists()
+        said[command] = result.output
+    assert said == {
+        "filter": f"warning: {empty}: the manifest has no rows; wrote an empty manifest\n",
+        "weights": f"error: {empty}: the manifest has no rows; there is nothing to weight\n",
+        "report": f"error: {empty}: the manifest has no rows; there is nothing to report\n",
+    }

@@ -121,6 +121,18 @@ def test_unwritable_output_exits_1(manifests, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["no"]
 
 
+def test_empty_manifest_exits_1_with_one_line(tmp_path):
+    frame, metadata = manifest_frame(routes=2, frames=10)
+    write_manifest(frame.head(0), tmp_path / "m.parquet", metadata)
+    result = run(str(tmp_path / "m.parquet"), "-o", str(tmp_path / "new" / "r.html"))
+    assert result.exit_code == 1
+    assert (
+        result.output
+        == f"error: {tmp_path / 'm.parquet'}: the manifest has no rows; there is nothing to report\n"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.parquet"]  # no folder made for nothing
+
+
 def test_progress_line_rewrites_one_line_and_clears_it(capsys):
     line = ProgressLine()
     line.enabled = True  # as on a terminal

@@ -228,7 +228,10 @@ def one_line_error(result, text):
 
 def test_empty_manifest(tmp_path):
     path = write(tmp_path / "empty.parquet", manifest_frame().head(0))
-    one_line_error(invoke(path), "no rows")
+    message = f"{path}: the manifest has no rows; there is nothing to weight"  # as report says it
+    one_line_error(invoke(path), message)
+    one_line_error(invoke(path, "--write-column", tmp_path / "w.parquet"), message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.parquet"]
 
 
 def test_manifest_without_target_speed(tmp_path):

@@ -15,6 +15,7 @@ from datacur.filtering import (
     build_chain,
     chain_entries,
     default_filters,
+    empty_output_warning,
     filter_manifest_file,
     format_waterfall,
 )
@@ -174,3 +175,6 @@ def filter_command(
         raise click.BadParameter(str(error), param_hint="'--filter'") from None
     click.echo(format_waterfall(report))
     click.echo(f"wrote {target}")
+    warning = empty_output_warning(report, manifest, keep_all)
+    if warning:
+        click.echo(f"warning: {warning}", err=True)

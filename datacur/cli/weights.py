@@ -16,6 +16,7 @@ from datacur.manifest import (
     lineage_step,
     read_manifest,
     read_metadata,
+    require_rows,
     scan_manifest,
     with_lineage,
     write_manifest,
@@ -152,6 +153,7 @@ def weights_command(
         lazy = scan_manifest(manifest)
         present = set(lazy.collect_schema().names())
         frame = lazy.select([c for c in needed_columns(specs) if c in present]).collect()
+    require_rows(frame.height, "weight", manifest)
     document = {"manifest": str(manifest), **compute_weights(frame, specs, classes)}
     written = []
     if column_output is not None:
