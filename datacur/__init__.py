@@ -5,6 +5,8 @@ The public API is re-exported here lazily, so `import datacur` stays cheap::
     from datacur import read_manifest, index_dataset, filter_manifest
 """
 
+from typing import TYPE_CHECKING, Any
+
 __version__ = "0.1.0"
 
 _API = {
@@ -25,8 +27,23 @@ _API = {
 
 __all__ = ["__version__", *_API]
 
+if TYPE_CHECKING:  # the real signatures for type checkers; at run time `__getattr__` imports on use
+    from datacur.errors import DatacurError as DatacurError
+    from datacur.filtering import filter_manifest as filter_manifest
+    from datacur.indexing import index_dataset as index_dataset
+    from datacur.labels import speed_class_index as speed_class_index
+    from datacur.labels import two_hot_decode as two_hot_decode
+    from datacur.labels import two_hot_encode as two_hot_encode
+    from datacur.manifest import read_manifest as read_manifest
+    from datacur.manifest import read_metadata as read_metadata
+    from datacur.manifest import scan_manifest as scan_manifest
+    from datacur.manifest import write_manifest as write_manifest
+    from datacur.report import write_report as write_report
+    from datacur.synth import synthesize as synthesize
+    from datacur.weighting import compute_weights as compute_weights
 
-def __getattr__(name: str):
+
+def __getattr__(name: str) -> Any:
     if name in _API:
         import importlib
 

@@ -21,7 +21,13 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import polars as pl
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
+IndexArray = npt.NDArray[np.intp]  # class indices as numpy's searchsorted returns them
 
 #: TF++'s target-speed classes in m/s (the paper prints 13.89 and 17.78).
 SPEED_CLASSES: tuple[float, ...] = (0.0, 4.0, 8.0, 10.0, 13.88888888, 16.0, 17.77777777, 20.0)
@@ -33,7 +39,7 @@ HARD_CLASS_TOLERANCE = 0.001
 INVALID_CLASS = -1
 
 
-def validate_classes(classes: Sequence[float]) -> np.ndarray:
+def validate_classes(classes: Sequence[float]) -> FloatArray:
     """The classes as a float64 array; ValueError unless there are >= 2, finite, strictly increasing."""
     try:
         array = np.asarray(classes, dtype=np.float64)
@@ -48,7 +54,7 @@ def validate_classes(classes: Sequence[float]) -> np.ndarray:
     return array
 
 
-def _as_speed(values: Any) -> np.ndarray:
+def _as_speed(values: Any) -> FloatArray:
     """float64 array, NaN where a value is missing."""
     if isinstance(values, pl.Series):
         return values.cast(pl.Float64).fill_null(np.nan).to_numpy()
@@ -58,7 +64,7 @@ def _as_speed(values: Any) -> np.ndarray:
     return np.atleast_1d(array.astype(np.float64, copy=False))
 
 
-def _as_brake(values: Any) -> tuple[np.ndarray, np.ndarray]:
+def _as_brake(values: Any) -> tuple[BoolArray, BoolArray]:
     """(brake as bool array, mask of missing values)."""
     if isinstance(values, pl.Series):
         values = values.cast(pl.Boolean)
@@ -74,7 +80,7 @@ def _as_brake(values: Any) -> tuple[np.ndarray, np.ndarray]:
     return (array != 0) & ~missing, missing
 
 
-def _inputs(target_speed: Any, brake: Any) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+def _inputs(target_speed: Any, brake: Any) -> tuple[FloatArray, BoolArray, dict[str, BoolArray]]:
     """(target speed, brake, problems) with the problems as in `label_problems`."""
     speed = _as_speed(target_speed)
     braking, brake_missing = _as_brake(brake)
@@ -90,24 +96,24 @@ def _inputs(target_speed: Any, brake: Any) -> tuple[np.ndarray, np.ndarray, dict
     return speed, braking, problems
 
 
-def _any(problems: dict[str, np.ndarray]) -> np.ndarray:
+def _any(problems: dict[str, BoolArray]) -> BoolArray:
     return problems["missing_brake"] | problems["missing_target_speed"] | problems["negative_target_speed"]
 
 
-def label_problems(target_speed: Any, brake: Any) -> dict[str, np.ndarray]:
+def label_problems(target_speed: Any, brake: Any) -> dict[str, BoolArray]:
     """Boolean masks of why a label is invalid: `missing_brake`, `missing_target_speed`,
     `negative_target_speed` (mutually exclusive)."""
     return _inputs(target_speed, brake)[2]
 
 
-def invalid_label_mask(target_speed: Any, brake: Any) -> np.ndarray:
+def invalid_label_mask(target_speed: Any, brake: Any) -> BoolArray:
     """True where a frame has no valid speed label (see the module docstring)."""
     return _any(_inputs(target_speed, brake)[2])
 
 
 def two_hot_parts(
     target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[IndexArray, IndexArray, FloatArray, FloatArray, BoolArray]:
     """Sparse two-hot labels: (lower class, upper class, lower mass, upper mass, invalid mask).
 
     The mass of a row is split between its two classes; invalid rows have class 0 and mass 0. This is
@@ -130,7 +136,7 @@ def two_hot_parts(
     return lower, upper, lower_mass, upper_mass, invalid
 
 
-def two_hot_encode(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> np.ndarray:
+def two_hot_encode(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> FloatArray:
     """Two-hot labels, shape (n, K) float64; each valid row sums to 1, invalid rows are all NaN."""
     lower, upper, lower_mass, upper_mass, invalid = two_hot_parts(target_speed, brake, classes)
     labels = np.zeros((lower.size, len(classes)), dtype=np.float64)
@@ -141,14 +147,16 @@ def two_hot_encode(target_speed: Any, brake: Any, classes: Sequence[float] = SPE
     return labels
 
 
-def two_hot_histogram(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> np.ndarray:
+def two_hot_histogram(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> FloatArray:
     """Column sums of the two-hot labels of the valid rows: a soft class count (no +1)."""
     lower, upper, lower_mass, upper_mass, _ = two_hot_parts(target_speed, brake, classes)
     size = len(classes)
-    return np.bincount(lower, lower_mass, minlength=size) + np.bincount(upper, upper_mass, minlength=size)
+    # numpy's stub types every bincount as intp; with weights it returns float64
+    soft = np.bincount(lower, lower_mass, minlength=size) + np.bincount(upper, upper_mass, minlength=size)
+    return soft  # type: ignore[return-value]
 
 
-def two_hot_decode(probs: Any, classes: Sequence[float] = SPEED_CLASSES) -> np.ndarray:
+def two_hot_decode(probs: Any, classes: Sequence[float] = SPEED_CLASSES) -> FloatArray:
     """The expected speed `sum(p_c * c_c)` of each row of class probabilities, shape (n,)."""
     array = validate_classes(classes)
     matrix = np.atleast_2d(np.asarray(probs, dtype=np.float64))
@@ -157,7 +165,7 @@ def two_hot_decode(probs: Any, classes: Sequence[float] = SPEED_CLASSES) -> np.n
     return matrix @ array
 
 
-def speed_class_index(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> np.ndarray:
+def speed_class_index(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> IntArray:
     """TF++'s hard class per frame (int64): brake -> 0, else the first class among 1..K-1 with
     c >= v - 0.001, clamped to K-1; -1 (INVALID_CLASS) where the label is invalid."""
     array = validate_classes(classes)
@@ -172,7 +180,7 @@ def speed_class_index(target_speed: Any, brake: Any, classes: Sequence[float] = 
 
 def hard_class_counts(
     target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES, plus_one: bool = True
-) -> np.ndarray:
+) -> IntArray:
     """Frames per hard class over the valid labels, plus one per class as TF++ does (int64)."""
     index = speed_class_index(target_speed, brake, classes)
     counts = np.bincount(index[index >= 0], minlength=len(classes)).astype(np.int64)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import difflib
 from functools import cache
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 from typing import Any
 
 from datacur.errors import PluginError
@@ -26,7 +26,7 @@ _KIND = {SCANNERS: "scanner", FILTERS: "filter", ANALYZERS: "analyzer"}
 
 
 @cache
-def _entry_points(group: str) -> dict[str, Any]:
+def _entry_points(group: str) -> dict[str, EntryPoint]:
     return {ep.name: ep for ep in entry_points(group=group)}
 
 
@@ -36,7 +36,11 @@ def plugin_names(group: str) -> list[str]:
 
 
 def load_plugin(group: str, name: str) -> Any:
-    """The plugin object registered as `name` in `group`; unknown names get a did-you-mean."""
+    """The plugin object registered as `name` in `group`; unknown names get a did-you-mean.
+
+    Typed `Any`: an entry point can name any object, and the caller uses it through the protocol of
+    its group (`Scanner`, `Filter`, `Analyzer`).
+    """
     found = _entry_points(group)
     if name not in found:
         raise PluginError(unknown_plugin_message(group, name))

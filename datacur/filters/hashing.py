@@ -16,6 +16,7 @@ import math
 from fractions import Fraction
 
 import numpy as np
+import numpy.typing as npt
 import polars as pl
 
 MASK64 = (1 << 64) - 1
@@ -24,7 +25,7 @@ _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 
 
-def splitmix64(values: np.ndarray) -> np.ndarray:
+def splitmix64(values: npt.ArrayLike) -> npt.NDArray[np.uint64]:
     """SplitMix64's finaliser (Steele et al. 2014) on a uint64 array, wrapping mod 2**64."""
     z = np.asarray(values, dtype=np.uint64)
     with np.errstate(over="ignore"):
@@ -39,7 +40,7 @@ def route_key(route: str) -> int:
     return int.from_bytes(hashlib.blake2b(route.encode("utf-8"), digest_size=8).digest(), "little")
 
 
-def route_keys(routes: pl.Series) -> np.ndarray:
+def route_keys(routes: pl.Series) -> npt.NDArray[np.uint64]:
     """route_key of every row (hashed once per distinct route; a null route has key 0)."""
     routes = routes.cast(pl.String)
     unique = routes.drop_nulls().unique()
@@ -48,14 +49,16 @@ def route_keys(routes: pl.Series) -> np.ndarray:
     return mapped.fill_null(0).to_numpy()
 
 
-def retention_hash(routes: pl.Series, frames: pl.Series, seed: int) -> np.ndarray:
+def retention_hash(routes: pl.Series, frames: pl.Series, seed: int) -> npt.NDArray[np.uint64]:
     """u for every row: uint64, uniform over [0, 2**64). Frames and seed are taken mod 2**64."""
     frame_values = frames.cast(pl.Int64).fill_null(0).to_numpy().astype(np.uint64)
     seed_value = splitmix64(np.array([seed & MASK64], dtype=np.uint64))[0]
     return splitmix64(seed_value ^ route_keys(routes) ^ splitmix64(frame_values))
 
 
-def retention_mask(routes: pl.Series, frames: pl.Series, seed: int, probability: float) -> np.ndarray:
+def retention_mask(
+    routes: pl.Series, frames: pl.Series, seed: int, probability: float
+) -> npt.NDArray[np.bool_]:
     """True where the frame is retained with `probability` (0 keeps none, 1 keeps all)."""
     threshold = math.ceil(Fraction(probability) * (1 << 64))
     if threshold <= 0:

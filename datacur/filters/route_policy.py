@@ -12,6 +12,8 @@ Other policies: `all` keeps every route; `perfect` keeps status `Perfect` (else 
 
 from __future__ import annotations
 
+from typing import Any
+
 import polars as pl
 
 from datacur.errors import PluginError
@@ -78,7 +80,7 @@ def route_policy_reasons(frame: pl.DataFrame, policy: str = "tfpp") -> pl.DataFr
     )
 
 
-def _apply(frame: pl.DataFrame, params: dict, seed: int) -> FilterResult:
+def _apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResult:
     reason = policy_reason(params["policy"])
     return FilterResult(keep=reason.is_null(), reason=reason)
 

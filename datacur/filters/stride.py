@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import polars as pl
 
 from datacur.filters.base import Filter, FilterResult, Param
 
 
-def _apply(frame: pl.DataFrame, params: dict, seed: int) -> FilterResult:
+def _apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResult:
     offset, step = params["offset"], params["step"]
     index = pl.col("frame").cast(pl.Int64)
     keep = (index >= offset) & ((index - offset) % step == 0)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import polars as pl
 
 from datacur.filters.base import Filter, FilterResult
 
 
-def _apply(frame: pl.DataFrame, params: dict, seed: int) -> FilterResult:
+def _apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResult:
     return FilterResult(keep=pl.col("valid").fill_null(False), reason="invalid")
 
 

@@ -14,6 +14,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
+
+Floats = npt.NDArray[np.float64]
+Bools = npt.NDArray[np.bool_]
 
 DT = 0.25  # seconds between saved frames (4 Hz)
 DS = 0.25  # path grid step in metres
@@ -69,16 +73,16 @@ class Follow:
 class Road:
     """The planned path on a DS grid, with per-sample speed limit, junction flag and road option."""
 
-    x: np.ndarray
-    y: np.ndarray
-    heading: np.ndarray
-    curvature: np.ndarray
-    limit: np.ndarray
-    cruise: np.ndarray  # target speed of free driving at each sample (limit, curves, junctions)
-    junction: np.ndarray
-    shift: np.ndarray  # lateral shift of the planned route (obstacle bypass), metres to the right
-    targets: np.ndarray  # path positions (m) of the sparse target points
-    target_options: np.ndarray  # RoadOption of each target point
+    x: Floats
+    y: Floats
+    heading: Floats
+    curvature: Floats
+    limit: Floats
+    cruise: Floats  # target speed of free driving at each sample (limit, curves, junctions)
+    junction: Bools
+    shift: Floats  # lateral shift of the planned route (obstacle bypass), metres to the right
+    targets: Floats  # path positions (m) of the sparse target points
+    target_options: npt.NDArray[np.int64]  # RoadOption of each target point
     events: list[Event] = field(default_factory=list)
     follows: list[Follow] = field(default_factory=list)
 
@@ -87,25 +91,25 @@ class Road:
 class Drive:
     """Per-frame longitudinal state: path position, speed, target speed, brake and hazard."""
 
-    s: np.ndarray
-    speed: np.ndarray
-    target_speed: np.ndarray
-    brake: np.ndarray
-    hazard: np.ndarray  # hazard code (0 none)
-    event: np.ndarray  # index into road.events of the event ahead (-1 none)
-    follow: np.ndarray  # index into road.follows of the car followed (-1 none)
-    waiting: np.ndarray  # bool: standing still at an event
-    creeping: np.ndarray  # bool
+    s: Floats
+    speed: Floats
+    target_speed: Floats
+    brake: Bools
+    hazard: npt.NDArray[np.int16]  # hazard code (0 none)
+    event: npt.NDArray[np.int16]  # index into road.events of the event ahead (-1 none)
+    follow: npt.NDArray[np.int16]  # index into road.follows of the car followed (-1 none)
+    waiting: Bools  # standing still at an event
+    creeping: Bools
 
 
-def _smooth(values: np.ndarray, window: int) -> np.ndarray:
+def _smooth(values: Floats, window: int) -> Floats:
     """Moving average with edge padding; keeps the integral (total heading change) of curvature."""
     kernel = np.ones(window) / window
     padded = np.pad(values, (window // 2, window - 1 - window // 2), mode="edge")
     return np.convolve(padded, kernel, mode="valid")
 
 
-def integrate_path(curvature: np.ndarray, x0: float, y0: float, heading0: float):
+def integrate_path(curvature: Floats, x0: float, y0: float, heading0: float) -> tuple[Floats, Floats, Floats]:
     """Positions and headings of a path with the given curvature per DS sample."""
     heading = heading0 + np.concatenate([[0.0], np.cumsum(curvature[:-1] * DS)])
     mid = heading + 0.5 * curvature * DS
@@ -114,15 +118,16 @@ def integrate_path(curvature: np.ndarray, x0: float, y0: float, heading0: float)
     return x, y, heading
 
 
-def cruise_speed(curvature: np.ndarray, limit: np.ndarray, junction: np.ndarray, junction_speed: float):
+def cruise_speed(curvature: Floats, limit: Floats, junction: Bools, junction_speed: float) -> Floats:
     """Free-driving target speed per sample: the limit, lowered ahead of curves and in junctions."""
     curve = np.sqrt(A_LAT / np.maximum(np.abs(curvature), 1e-4))
     speed = np.minimum(limit, curve)
     speed = np.where(junction, np.minimum(speed, junction_speed), speed)
     preview = 16 * PER_METRE  # slow down this far before a curve or junction
-    padded = np.concatenate([speed, np.full(preview, speed[-1])])
+    padded: Floats = np.concatenate([speed, np.full(preview, speed[-1])])
     windows = np.lib.stride_tricks.sliding_window_view(padded, preview + 1)[: len(speed)]
-    return windows.min(axis=1)
+    lowest: Floats = windows.min(axis=1)  # numpy types an axis reduction as Any
+    return lowest
 
 
 def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -> Drive:
@@ -196,12 +201,12 @@ def drive(road: Road, frames: int, start_s: float, finish_moving: bool = True) -
     return Drive(out_s, out_v, out_ts, out_brake, out_hazard, out_event, out_follow, out_wait, out_creep)
 
 
-def sample(values: np.ndarray, s: np.ndarray) -> np.ndarray:
+def sample(values: Floats, s: Floats) -> Floats:
     """Linear interpolation of a per-sample road array at path positions `s` (metres)."""
     return np.interp(s, np.arange(len(values)) * DS, values)
 
 
-def to_ego(px, py, ex, ey, theta):
+def to_ego(px: Floats, py: Floats, ex: Floats, ey: Floats, theta: Floats) -> tuple[Floats, Floats]:
     """World points -> ego frame (x forward, y right); arrays broadcast, theta per ego pose."""
     c, s = np.cos(theta), np.sin(theta)
     dx, dy = px - ex, py - ey
@@ -212,21 +217,21 @@ def to_ego(px, py, ex, ey, theta):
 class Pose:
     """Per-frame ego pose and the ego-frame labels derived from it."""
 
-    x: np.ndarray
-    y: np.ndarray
-    theta: np.ndarray
-    route: np.ndarray  # (frames, 20, 2) ego frame, NaN beyond the route end
-    route_original: np.ndarray
-    route_len: np.ndarray  # points per frame (1..20)
-    aim_wp: np.ndarray  # (frames, 2)
-    target_point: np.ndarray
-    target_point_next: np.ndarray
-    command: np.ndarray
-    next_command: np.ndarray
-    changed_route: np.ndarray
+    x: Floats
+    y: Floats
+    theta: Floats
+    route: Floats  # (frames, 20, 2) ego frame, NaN beyond the route end
+    route_original: Floats
+    route_len: npt.NDArray[np.int64]  # points per frame (1..20)
+    aim_wp: Floats  # (frames, 2)
+    target_point: Floats
+    target_point_next: Floats
+    command: npt.NDArray[np.int64]
+    next_command: npt.NDArray[np.int64]
+    changed_route: Bools
 
 
-def pose(road: Road, motion: Drive, route_end: float, wobble: tuple[np.ndarray, ...]) -> Pose:
+def pose(road: Road, motion: Drive, route_end: float, wobble: tuple[Floats, ...]) -> Pose:
     """Ego pose with lateral tracking error, and every ego-frame label, vectorised over frames.
 
     The tracking error is a function of the distance driven, so a standing ego has a constant pose

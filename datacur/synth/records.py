@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from datacur.synth.motion import (
@@ -12,6 +15,8 @@ from datacur.synth.motion import (
     STOP_SIGN,
     VEHICLE,
     WALKER,
+    Bools,
+    Floats,
     sample,
     to_ego,
 )
@@ -30,13 +35,16 @@ ACTOR_OFFSET = {
 }
 BOX_RANGE = 64.0
 
+#: Per frame, an actor's (ego x, ego y, ego yaw, distance, world x, world y, world yaw, speed).
+Row = tuple[float, float, float, float, float, float, float, float]
 
-def _matrix(x, y, z, yaw) -> list[list[float]]:
+
+def _matrix(x: float, y: float, z: float, yaw: float) -> list[list[float]]:
     c, s = float(np.cos(yaw)), float(np.sin(yaw))
     return [[c, -s, 0.0, float(x)], [s, c, 0.0, float(y)], [0.0, 0.0, 1.0, float(z)], [0.0, 0.0, 0.0, 1.0]]
 
 
-def _world(sim: Simulation, s, right):
+def _world(sim: Simulation, s: Floats, right: Floats) -> tuple[Floats, Floats, Floats]:
     """World position and heading of the point `right` metres right of the path at `s`."""
     road = sim.road
     heading = sample(road.heading, s)
@@ -45,13 +53,26 @@ def _world(sim: Simulation, s, right):
     return x, y, heading
 
 
+@dataclass(frozen=True)
+class _Actor:
+    """One actor of a route: what its boxes need per frame."""
+
+    kind: int
+    id: int
+    type_id: str
+    red: list[bool]  # traffic lights: red while the ego still has to stop for it
+    distance: Floats
+    show: Bools  # in the boxes of the frame
+    rows: list[Row]
+
+
 class _Actors:
     """Actors of a route with per-frame world poses, ego-frame positions and visibility."""
 
     def __init__(self, sim: Simulation, rng: np.random.Generator):
-        self.items: list[dict] = []
+        self.sim = sim
+        self.items: list[_Actor] = []
         n = len(sim.drive.s)
-        ego = sim.pose
         frames = np.arange(n)
         for index, event in enumerate(sim.road.events):
             ahead, right = ACTOR_OFFSET[event.kind]
@@ -81,60 +102,68 @@ class _Actors:
             side = rng.choice([-4.2, 4.2]) + rng.normal(0, 0.2)
             self._add(0, int(rng.integers(400, 900)), str(rng.choice(("vehicle.tesla.model3", "vehicle.audi.a2"))),
                       s, np.full(n, side), np.ones(n, bool), 0.0)  # fmt: skip
-        for item in self.items:
-            x, y, yaw = _world(sim, item["s"], item["lateral"])
-            ex, ey = to_ego(x, y, ego.x, ego.y, ego.theta)
-            item["world"] = (x, y, yaw)
-            item["ego"] = (ex, ey, (yaw - ego.theta + np.pi) % (2 * np.pi) - np.pi)
-            item["distance"] = np.hypot(ex, ey)
-            item["show"] = item["visible"] & (item["distance"] < BOX_RANGE) & (ex > -20.0)
-            item["rows"] = list(zip(ex.tolist(), ey.tolist(), item["ego"][2].tolist(), item["distance"].tolist(),
-                                    x.tolist(), y.tolist(), yaw.tolist(), item["speed"].tolist(), strict=True))  # fmt: skip
 
-    def _add(self, kind, actor_id, type_id, s, lateral, visible, speed, pending=None) -> None:
+    def _add(
+        self,
+        kind: int,
+        actor_id: int,
+        type_id: str,
+        s: Floats,
+        lateral: Floats,
+        visible: Bools,
+        speed: Floats | float,
+        pending: Bools | None = None,
+    ) -> None:
         """One actor; `pending` (traffic lights) is true while the ego still has to stop for it."""
-        speed = np.broadcast_to(np.asarray(speed, float), s.shape)
+        ego = self.sim.pose
+        speeds = np.broadcast_to(np.asarray(speed, float), s.shape)
         red = np.zeros(s.shape, bool) if pending is None else pending
-        self.items.append(dict(kind=kind, id=int(actor_id), type_id=type_id, s=s, lateral=lateral,
-                               visible=np.asarray(visible, bool), speed=speed, red=red.tolist()))  # fmt: skip
+        x, y, yaw = _world(self.sim, s, lateral)
+        ex, ey = to_ego(x, y, ego.x, ego.y, ego.theta)
+        ego_yaw = (yaw - ego.theta + np.pi) % (2 * np.pi) - np.pi
+        distance = np.hypot(ex, ey)
+        show = np.asarray(visible, bool) & (distance < BOX_RANGE) & (ex > -20.0)
+        rows: list[Row] = list(zip(ex.tolist(), ey.tolist(), ego_yaw.tolist(), distance.tolist(),
+                                   x.tolist(), y.tolist(), yaw.tolist(), speeds.tolist(), strict=True))  # fmt: skip
+        self.items.append(_Actor(kind, int(actor_id), type_id, red.tolist(), distance, show, rows))
 
 
-def _box(item: dict, t: int, ego_z: float) -> dict:
-    ex, ey, yaw, distance, wx, wy, wyaw, speed = item["rows"][t]
-    kind = item["kind"]
+def _box(item: _Actor, t: int, ego_z: float) -> dict[str, Any]:
+    ex, ey, yaw, distance, wx, wy, wyaw, speed = item.rows[t]
+    kind = item.kind
     points = int(max(0.0, 4000.0 / (distance + 2.0) ** 1.6))
     common = {"extent": CAR_EXTENT, "position": [ex, ey, 0.0], "yaw": yaw}
     if kind == RED_LIGHT:
         return {"class": "traffic_light", "extent": [0.5, 0.5, 1.5], "position": [ex, ey, 3.0], "yaw": yaw,
-                "distance": distance, "state": "Red" if item["red"][t] else "Green", "id": item["id"], "affects_ego": True}  # fmt: skip
+                "distance": distance, "state": "Red" if item.red[t] else "Green", "id": item.id, "affects_ego": True}  # fmt: skip
     if kind == STOP_SIGN:
         return {"class": "stop_sign", "extent": [0.4, 0.4, 1.2], "position": [ex, ey, 1.2], "yaw": yaw,
-                "distance": distance, "id": item["id"], "affects_ego": True}  # fmt: skip
+                "distance": distance, "id": item.id, "affects_ego": True}  # fmt: skip
     if kind == WALKER:
         return {"class": "walker", "extent": WALKER_EXTENT, "position": [ex, ey, 0.9], "yaw": yaw,
-                "num_points": points, "distance": distance, "speed": 0.0, "id": item["id"],
+                "num_points": points, "distance": distance, "speed": 0.0, "id": item.id,
                 "matrix": _matrix(wx, wy, ego_z, wyaw)}  # fmt: skip
     if kind == OBSTACLE:
         return {"class": "static", **common, "extent": [0.4, 0.4, 0.5], "num_points": points,
-                "distance": distance, "id": item["id"], "type_id": item["type_id"]}  # fmt: skip
-    color, color_name = COLORS[item["id"] % len(COLORS)]
+                "distance": distance, "id": item.id, "type_id": item.type_id}  # fmt: skip
+    color, color_name = COLORS[item.id % len(COLORS)]
     return {
         "class": "car", "color_rgb": color, "color_name": color_name, "next_action": "LaneFollow",
-        "vehicle_cuts_in": False, "road_id": 3 + item["id"] % 40, "lane_id": -1 if ey > -2.0 else 1,
+        "vehicle_cuts_in": False, "road_id": 3 + item.id % 40, "lane_id": -1 if ey > -2.0 else 1,
         "lane_type": 2, "lane_type_str": "Driving", "is_in_junction": False, "junction_id": -1,
         "distance_to_junction": None, "next_junction_id": -1, "next_road_ids": [13], "next_next_road_ids": [15],
         "same_road_as_ego": True, "same_direction_as_ego": abs(yaw) < 1.5, "lane_relative_to_ego": 0,
         "light_state": [], "traffic_light_state": "None", "is_at_traffic_light": False, "base_type": "car",
-        "role_name": "scenario" if kind else "background", "number_of_wheels": "4", "type_id": item["type_id"],
+        "role_name": "scenario" if kind else "background", "number_of_wheels": "4", "type_id": item.type_id,
         **common, "num_points": points, "distance": distance, "speed": speed, "brake": 0.0 if speed > 0 else 1.0,
-        "steer": 0.0, "throttle": 0.5 if speed > 0 else 0.0, "id": item["id"],
+        "steer": 0.0, "throttle": 0.5 if speed > 0 else 0.0, "id": item.id,
         "matrix": _matrix(wx, wy, ego_z, wyaw),
     }  # fmt: skip
 
 
 def frame_records(
     sim: Simulation, rng: np.random.Generator, with_boxes: bool = True
-) -> tuple[list[dict], list[list[dict]]]:
+) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
     """The measurements dict and (if `with_boxes`) the boxes list of every frame of a simulated route."""
     drive, ego, road = sim.drive, sim.pose, sim.road
     n = len(drive.s)
@@ -179,11 +208,9 @@ def frame_records(
             reducer = event_items[event_index]
         elif follow_index >= 0:
             reducer = follow_items[follow_index]
-        near = reducer is not None and reducer["distance"][t] < 40.0
+        near = reducer if reducer is not None and reducer.distance[t] < 40.0 else None
         walker_close = (
-            event is not None
-            and event.kind == WALKER
-            and bool(event_items[event_index]["distance"][t] < 15.0)
+            event is not None and event.kind == WALKER and bool(event_items[event_index].distance[t] < 15.0)
         )
         x, y, theta = cols["x"][t], cols["y"][t], cols["theta"][t]
         measurements.append({
@@ -191,18 +218,18 @@ def frame_records(
             "speed_limit": cols["limit"][t], "target_point": cols["tp"][t], "target_point_next": cols["tpn"][t],
             "command": cols["command"][t], "next_command": cols["next_command"][t], "aim_wp": cols["aim"][t],
             "route": route[t][:length], "route_original": original[t][:length], "changed_route": cols["changed"][t],
-            "speed_reduced_by_obj_type": reducer["type_id"] if near else None,
-            "speed_reduced_by_obj_id": reducer["id"] if near else None,
-            "speed_reduced_by_obj_distance": float(reducer["distance"][t]) if near else None,
+            "speed_reduced_by_obj_type": near.type_id if near is not None else None,
+            "speed_reduced_by_obj_id": near.id if near is not None else None,
+            "speed_reduced_by_obj_distance": float(near.distance[t]) if near is not None else None,
             "steer": cols["steer"][t], "throttle": cols["throttle"][t], "brake": cols["brake"][t],
             "control_brake": cols["control_brake"][t], "junction": cols["junction"][t],
             "vehicle_hazard": flags["vehicle_hazard"],
-            "vehicle_affecting_id": reducer["id"] if flags["vehicle_hazard"] and reducer is not None else None,
+            "vehicle_affecting_id": reducer.id if flags["vehicle_hazard"] and reducer is not None else None,
             "light_hazard": flags["light_hazard"], "walker_hazard": flags["walker_hazard"],
             "walker_affecting_id": event.actor_id if flags["walker_hazard"] and event is not None else None,
             "stop_sign_hazard": flags["stop_sign_hazard"],
             "stop_sign_close": event is not None and event.kind == STOP_SIGN and event.s - float(drive.s[t]) < 10.0,
-            "walker_close": walker_close, "walker_close_id": event.actor_id if walker_close else None,
+            "walker_close": walker_close, "walker_close_id": event.actor_id if walker_close and event is not None else None,
             "angle": cols["angle"][t], "augmentation_translation": aug_t, "augmentation_rotation": aug_r,
             "ego_matrix": _matrix(x, y, ego_z, theta),
         })  # fmt: skip
@@ -214,7 +241,7 @@ def frame_records(
             "matrix": measurements[-1]["ego_matrix"],
         }]  # fmt: skip
         for item in actors.items:
-            if item["show"][t]:
+            if item.show[t]:
                 frame_boxes.append(_box(item, t, ego_z))
         boxes.append(frame_boxes)
     return measurements, boxes

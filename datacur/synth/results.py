@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from datacur.scanners.pdm_lite_schema import INFRACTION_KINDS
@@ -21,7 +23,7 @@ def _at(rng: np.random.Generator, sim: Simulation) -> str:
     return f"(x={sim.pose.x[t]:.3f}, y={sim.pose.y[t]:.3f}, z=0.032)"
 
 
-def results_record(spec: RouteSpec, sim: Simulation, rng: np.random.Generator) -> dict:
+def results_record(spec: RouteSpec, sim: Simulation, rng: np.random.Generator) -> dict[str, Any]:
     """A results.json.gz record whose status, infractions and scores agree with each other."""
     infractions: dict[str, list[str]] = {kind: [] for kind in INFRACTION_KINDS}
     penalty = 1.0

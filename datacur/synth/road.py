@@ -13,7 +13,9 @@ from datacur.synth.motion import (
     STOP_SIGN,
     VEHICLE,
     WALKER,
+    Bools,
     Event,
+    Floats,
     Follow,
     Road,
     _smooth,
@@ -114,9 +116,9 @@ class _Builder:
 
     def __init__(self, rng: np.random.Generator):
         self.rng = rng
-        self.curvature: list[np.ndarray] = []
-        self.limit: list[np.ndarray] = []
-        self.junction: list[np.ndarray] = []
+        self.curvature: list[Floats] = []
+        self.limit: list[Floats] = []
+        self.junction: list[Bools] = []
         self.length = 0.0
         self.targets: list[tuple[float, int]] = []
         self.events: list[Event] = []

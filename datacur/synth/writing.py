@@ -7,6 +7,7 @@ import os
 import struct
 import zlib
 from pathlib import Path
+from typing import Any
 
 import orjson
 
@@ -77,8 +78,8 @@ def _write(path: str, data: bytes) -> None:
 
 def write_route(
     route_dir: Path,
-    measurements: list[dict],
-    boxes: list[list[dict]],
+    measurements: list[dict[str, Any]],
+    boxes: list[list[dict[str, Any]]],
     folders: tuple[str, ...],
     frame_faults: dict[int, str],
 ) -> dict[str, list[int]]:
@@ -115,7 +116,7 @@ def write_empty_route(route_dir: Path, folders: tuple[str, ...]) -> dict[str, li
     return {folder: [] for folder in folders}
 
 
-def write_results(route_dir: Path, record: dict) -> None:
+def write_results(route_dir: Path, record: dict[str, Any]) -> None:
     (route_dir / "results.json.gz").write_bytes(gzip_json(record))
 
 
