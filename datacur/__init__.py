@@ -22,6 +22,7 @@ _API = {
     "speed_class_index": "datacur.labels",
     "write_report": "datacur.report",
     "synthesize": "datacur.synth",
+    "compute_metrics": "datacur.metrics",
     "DatacurError": "datacur.errors",
 }
 
@@ -38,6 +39,7 @@ if TYPE_CHECKING:  # the real signatures for type checkers; at run time `__getat
     from datacur.manifest import read_metadata as read_metadata
     from datacur.manifest import scan_manifest as scan_manifest
     from datacur.manifest import write_manifest as write_manifest
+    from datacur.metrics import compute_metrics as compute_metrics
     from datacur.report import write_report as write_report
     from datacur.synth import synthesize as synthesize
     from datacur.weighting import compute_weights as compute_weights

@@ -21,6 +21,7 @@ COMMANDS = {
     "weights": ("datacur.cli.weights", "weights_command"),
     "report": ("datacur.cli.report", "report_command"),
     "synth": ("datacur.cli.synth", "synth_command"),
+    "metrics": ("datacur.cli.metrics", "metrics_command"),
 }
 
 
