@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from datacur.cli.progress import RouteProgress
+
+if TYPE_CHECKING:
+    from datacur.indexing import IndexSummary
 
 
 class _FormatChoice(click.ParamType):
@@ -63,14 +67,21 @@ def index_command(
         progress.close()
     if quiet:
         return
-    kinds = ", ".join(f"{kind} {count}" for kind, count in sorted(summary.error_kinds.items()))
+    click.echo(describe(summary))
+
+
+def describe(summary: IndexSummary) -> str:
+    """The summary line; every count with a thousands separator, as every command prints them."""
+    kinds = ", ".join(f"{kind} {count:,}" for kind, count in sorted(summary.error_kinds.items()))
     reused = (
-        f" ({summary.routes_read} read, {summary.routes_reused} unchanged)" if summary.routes_reused else ""
+        f" ({summary.routes_read:,} read, {summary.routes_reused:,} unchanged)"
+        if summary.routes_reused
+        else ""
     )
-    click.echo(
-        f"indexed {summary.routes} routes{reused}, {summary.frames:,} frames "
+    return (
+        f"indexed {summary.routes:,} routes{reused}, {summary.frames:,} frames "
         f"({summary.invalid_frames:,} invalid{': ' + kinds if kinds else ''}); "
-        f"{summary.empty_routes} routes without frames, {summary.route_errors} with route errors; "
+        f"{summary.empty_routes:,} routes without frames, {summary.route_errors:,} with route errors; "
         f"{summary.seconds:.1f} s -> {summary.output}"
     )
     if summary.undecodable_names:

@@ -76,7 +76,7 @@ class SynthSummary:
     def line(self) -> str:
         """A one-line account, as `datacur synth` prints it."""
         return (
-            f"wrote {len(self.routes)} routes, {self.frames} frames, {len(self.faults)} faults "
+            f"wrote {len(self.routes):,} routes, {self.frames:,} frames, {len(self.faults):,} faults "
             f"to {self.root} in {self.seconds:.1f}s"
         )
 
