@@ -22,6 +22,8 @@ COMMANDS = {
     "report": ("datacur.cli.report", "report_command"),
     "synth": ("datacur.cli.synth", "synth_command"),
     "metrics": ("datacur.cli.metrics", "metrics_command"),
+    "split": ("datacur.cli.split", "split_command"),
+    "overlap": ("datacur.cli.overlap", "overlap_command"),
 }
 
 

@@ -1,0 +1,43 @@
+"""`datacur split`: a leakage-safe train / val split of a manifest, by route, town or scenario."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from datacur.cli.filter import Number
+from datacur.splits import GROUPS, UnknownGroupError, split_manifest_file
+
+
+@click.command("split")
+@click.argument("manifest", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "--by", type=click.Choice(GROUPS), default="route", show_default=True, help="Keep these groups whole."
+)
+@click.option("--val", "val", multiple=True, metavar="VALUE", help="A group to put in val (repeatable).")
+@click.option(
+    "--val-fraction", type=Number(0.0, 1.0), help="Put this fraction of the groups in val (seeded hash)."
+)
+@click.option(
+    "--seed", type=click.IntRange(0), default=0, show_default=True, help="Seed of --val-fraction's hash."
+)
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(path_type=Path),
+    help="Output manifest [default: <input stem>.split.parquet beside the input].",
+)
+def split_command(
+    manifest: Path, by: str, val: tuple[str, ...], val_fraction: float | None, seed: int, output: Path | None
+) -> None:
+    """Write MANIFEST with a split column (train / val); no route is ever in both."""
+    if bool(val) == (val_fraction is not None):
+        raise click.UsageError(
+            "give either --val (one or more groups) or --val-fraction, not both or neither"
+        )
+    try:
+        result = split_manifest_file(manifest, output, by, list(val) if val else None, val_fraction, seed)
+    except UnknownGroupError as error:
+        raise click.BadParameter(str(error), param_hint="'--val'") from None
+    click.echo(result.format())
