@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEMO   := demo
 
-.PHONY: install demo test lint format bench browser clean
+.PHONY: install demo test test-torch lint format bench browser clean
 
 install: $(STAMP)
 
@@ -34,6 +34,16 @@ browser:
 test: install browser
 	$(BIN)/python -m pytest
 
+# The torch integration tests (tests/test_torch.py: DataLoader workers, 2-process gloo DDP) in their
+# own venv: torch is too heavy for `make test` (docs/training.md has the measured install time).
+TORCH_VENV := .venv-torch
+TORCH      ?= torch==2.13.0
+test-torch:
+	test -x $(TORCH_VENV)/bin/python || $(PYTHON) -m venv $(TORCH_VENV)
+	$(TORCH_VENV)/bin/pip install -q '$(TORCH)'
+	$(TORCH_VENV)/bin/pip install -q -e '.[dev,torch]'
+	$(TORCH_VENV)/bin/python -m pytest tests/test_torch.py
+
 lint: install
 	$(BIN)/ruff check datacur tests bench
 	$(BIN)/ruff format --check datacur tests bench
@@ -46,5 +56,5 @@ bench: install
 	$(BIN)/python bench/run.py
 
 clean:
-	rm -rf $(VENV) $(DEMO) bench/out .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(TORCH_VENV) $(DEMO) bench/out .pytest_cache .ruff_cache .hypothesis
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

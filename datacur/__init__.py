@@ -23,6 +23,11 @@ _API = {
     "write_report": "datacur.report",
     "synthesize": "datacur.synth",
     "compute_metrics": "datacur.metrics",
+    "ManifestDataset": "datacur.training",
+    "DistributedWeightedSampler": "datacur.training",
+    "manifest_weights": "datacur.training",
+    "split_manifest_file": "datacur.splits",
+    "overlap_manifests": "datacur.splits",
     "DatacurError": "datacur.errors",
 }
 
