@@ -10,7 +10,8 @@ import pytest
 
 TOP = Path(__file__).resolve().parents[1]
 LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
-OUTSIDE = re.compile(r"\.\./" + "shared|(?<![\\w.])/work/")  # split so this file does not match itself
+# Built from pieces so that this file does not match itself.
+OUTSIDE = re.compile(r"\.\./" + "shared|(?<![\\w.])/" + "work/")
 
 
 def _tracked_files() -> list[Path]:
