@@ -9,7 +9,7 @@ import pytest
 from datacur.errors import ManifestError
 from datacur.indexing import index_dataset
 from datacur.labels import two_hot_encode
-from datacur.training import ManifestDataset, absolute_roots
+from datacur.training import ManifestDataset
 
 
 @pytest.fixture(scope="module")
@@ -79,14 +79,16 @@ def test_columns_load_fn_and_dataframe_input(manifest, tmp_path):
         ds[1.5]
 
 
-def test_a_relative_root_is_resolved_against_the_current_folder(manifest, tmp_path, monkeypatch):
+def test_paths_come_from_the_recorded_roots_and_a_relative_root_is_refused(manifest):
     frame = pl.read_parquet(manifest)
-    root = Path(frame["root"][0])
-    monkeypatch.chdir(root.parent)
-    relative = frame.with_columns(root=pl.lit(root.name))
-    item = ManifestDataset(relative, columns=["lidar_path"])[0]
-    assert item["lidar_path"] == str(root / frame["lidar_path"][0])
-    assert absolute_roots(["/abs/x", "rel"], base="/base") == ["/abs/x", "/base/rel"]
+    item = ManifestDataset(frame, columns=["lidar_path"])[0]
+    assert item["lidar_path"] == str(Path(frame["root"][0]) / frame["lidar_path"][0])
+    relative = frame.with_columns(root=pl.lit("data"))
+    with pytest.raises(ManifestError, match="re-index"):
+        ManifestDataset(relative, columns=["lidar_path"])
+    ManifestDataset(relative, columns=["speed"])  # no path column asked for: no root needed
+    with pytest.raises(ManifestError, match="root column"):
+        ManifestDataset(frame.drop("root"), columns=["lidar_path"])
 
 
 def test_no_python_object_per_row(manifest):

@@ -4,13 +4,12 @@ Pure Python and numpy: nothing here imports torch, yet both objects plug into a 
 (`dataset=`, `sampler=`).
 """
 
-from datacur.training.dataset import ManifestDataset, absolute_roots
+from datacur.training.dataset import ManifestDataset
 from datacur.training.sampler import DistributedWeightedSampler, manifest_weights, validate_weights
 
 __all__ = [
     "DistributedWeightedSampler",
     "ManifestDataset",
-    "absolute_roots",
     "manifest_weights",
     "validate_weights",
 ]

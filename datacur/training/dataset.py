@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,6 +18,7 @@ import pyarrow as pa
 
 from datacur.errors import ManifestError
 from datacur.labels import SPEED_CLASSES, two_hot_parts
+from datacur.manifest import path_expr
 
 if TYPE_CHECKING:
     import polars as pl
@@ -48,13 +48,6 @@ DEFAULT_LABELS = (
 
 #: Item key of the two-hot target-speed label (float32, one value per speed class; NaN if invalid).
 SPEED_LABEL = "speed_label"
-
-
-def absolute_roots(roots: Sequence[str], base: str | os.PathLike | None = None) -> list[str]:
-    """Each dataset root as an absolute path: an absolute root as it is, a relative one (as given to
-    `datacur index`, relative to where it ran) resolved against `base` [default: the current folder]."""
-    base = Path.cwd() if base is None else Path(base)
-    return [str(Path(root) if Path(root).is_absolute() else (base / root).absolute()) for root in roots]
 
 
 class _Numbers:
@@ -105,7 +98,7 @@ class _PointLists:
 class _Strings:
     """A string column with a value per row (file paths): UTF-8 bytes and offsets, decoded on access."""
 
-    def __init__(self, series: pl.Series, prefixes: _Categories | None = None):
+    def __init__(self, series: pl.Series):
         array = _combined(series.to_arrow()).cast(pa.large_string())
         self.null = array.is_null().to_numpy(zero_copy_only=False)
         offsets = np.frombuffer(array.buffers()[1], dtype=np.int64)[
@@ -119,15 +112,11 @@ class _Strings:
             if data is not None
             else np.zeros(0, dtype=np.uint8)
         )
-        self.prefixes = prefixes  # the absolute root of each row, joined in front of a relative path
 
     def get(self, row: int) -> str | None:
         if self.null[row]:
             return None
-        text = self.data[self.offsets[row] : self.offsets[row + 1]].tobytes().decode("utf-8")
-        if self.prefixes is None:
-            return text
-        return f"{self.prefixes.get(row)}/{text}"
+        return self.data[self.offsets[row] : self.offsets[row + 1]].tobytes().decode("utf-8")
 
 
 class _Categories:
@@ -141,13 +130,6 @@ class _Categories:
         self.codes = codes.cast(pl.Int32).fill_null(len(values)).to_numpy()
         self.values = [*(transform(values) if transform else values), None]
 
-    @classmethod
-    def constant(cls, value: str, length: int) -> _Categories:
-        column = cls.__new__(cls)
-        column.codes = np.zeros(length, dtype=np.int32)
-        column.values = [value, None]
-        return column
-
     def get(self, row: int) -> str | None:
         return self.values[self.codes[row]]
 
@@ -156,12 +138,12 @@ def _combined(array: pa.Array | pa.ChunkedArray) -> pa.Array:
     return array.combine_chunks() if isinstance(array, pa.ChunkedArray) else array
 
 
-def _column(series: pl.Series, roots: _Categories | None) -> Any:
+def _column(series: pl.Series) -> Any:
     import polars as pl
 
     dtype = series.dtype
     if series.name.endswith("_path") and dtype in (pl.String, pl.Utf8):
-        return _Strings(series, roots)
+        return _Strings(series)
     if dtype in (pl.String, pl.Utf8, pl.Categorical):
         return _Categories(series)
     if isinstance(dtype, pl.Array) and dtype.size == 2 and dtype.inner.is_numeric():
@@ -188,7 +170,8 @@ class ManifestDataset:
     float32 of shape (2,), checkpoints float32 of shape (n, 2); null numbers are NaN), `speed_label`
     (the two-hot target-speed label over `classes`, float32; NaN when the label is invalid; present
     when the manifest has `target_speed` and `brake`) and every path column as an absolute path
-    (None where the frame has no such file).
+    (None where the frame has no such file), made absolute by `datacur.manifest.path_expr` from the
+    manifest's recorded dataset roots.
     """
 
     def __init__(
@@ -198,7 +181,7 @@ class ManifestDataset:
         load_fn: Callable[[dict], Any] | None = None,
         classes: Sequence[float] = SPEED_CLASSES,
     ):
-        frame, metadata_root = _read(manifest, columns)
+        frame, metadata = _read(manifest, columns)
         names = frame.columns
         if columns is None:
             columns = [c for c in DEFAULT_LABELS if c in names]
@@ -208,15 +191,14 @@ class ManifestDataset:
             _require(names, columns, "ManifestDataset columns=")
         _require(names, ["route", "frame"], "ManifestDataset")
         paths = [c for c in columns if c.endswith("_path")]
-        roots = None
         if paths:
-            roots = _roots(frame, metadata_root)
+            frame = frame.with_columns(path_expr(c, metadata or _roots_of(frame)) for c in paths)
         self.columns = tuple(columns)
         self.load_fn = load_fn
         self._length = frame.height
         self._route = _Categories(frame["route"])
         self._frame = _Numbers(frame["frame"])
-        self._columns = {name: _column(frame[name], roots) for name in columns}
+        self._columns = {name: _column(frame[name]) for name in columns}
         self._classes = np.asarray(classes, dtype=np.float64)
         self._speed = None
         if "target_speed" in names and "brake" in names:
@@ -240,8 +222,6 @@ class ManifestDataset:
         arrays = [self._route.codes, self._frame.values, *(self._speed or ())]
         for column in self._columns.values():
             arrays += [value for value in vars(column).values() if isinstance(value, np.ndarray)]
-            if isinstance(getattr(column, "prefixes", None), _Categories):
-                arrays.append(column.prefixes.codes)
         return sum(array.nbytes for array in arrays)
 
     def __getitem__(self, index: int) -> Any:
@@ -285,8 +265,8 @@ def _require(names: Sequence[str], needed: Sequence[str], purpose: str) -> None:
     require_columns(names, needed, purpose)
 
 
-def _read(manifest: Any, columns: Sequence[str] | None) -> tuple[pl.DataFrame, Any]:
-    """(the rows, the metadata's root or None) of a path or a DataFrame; only the columns needed."""
+def _read(manifest: Any, columns: Sequence[str] | None) -> tuple[pl.DataFrame, dict | None]:
+    """(the rows, the metadata or None) of a path or a DataFrame; only the columns needed."""
     import polars as pl
 
     from datacur.manifest import read_manifest, read_metadata, scan_manifest
@@ -303,16 +283,14 @@ def _read(manifest: Any, columns: Sequence[str] | None) -> tuple[pl.DataFrame, A
         _require(present, list(columns), "ManifestDataset columns=")
         wanted = list(columns)
     extra = [c for c in ("route", "frame", "root", "target_speed", "brake") if c in present]
-    return read_manifest(manifest, columns=list(dict.fromkeys([*extra, *wanted]))), metadata.get("root")
+    return read_manifest(manifest, columns=list(dict.fromkeys([*extra, *wanted]))), metadata
 
 
-def _roots(frame: pl.DataFrame, metadata_root: Any) -> _Categories:
-    """The absolute dataset root of each row, from the `root` column (or the metadata's single root)."""
-    if "root" in frame.columns:
-        return _Categories(frame["root"], transform=absolute_roots)
-    if isinstance(metadata_root, str):
-        return _Categories.constant(absolute_roots([metadata_root])[0], frame.height)
-    raise ManifestError(
-        "the path columns are relative to the dataset root, but the rows have no root column; "
-        "keep the root column (datacur index writes it)"
-    )
+def _roots_of(frame: pl.DataFrame) -> dict:
+    """The metadata `path_expr` needs, for a DataFrame given without its manifest: its `root` values."""
+    if "root" not in frame.columns:
+        raise ManifestError(
+            "the path columns are relative to the dataset root, but the rows have no root column; "
+            "keep the root column (datacur index writes it) or give the manifest's path"
+        )
+    return {"roots": frame["root"].drop_nulls().unique().sort().to_list()}
