@@ -2,8 +2,8 @@
 
 A tiny WebSocket client is enough for the DevTools protocol: we send masked text frames and read
 the browser's frames. `inspect_page` loads a file, waits for the load event, checks that every
-image decoded, collects console messages, exceptions and network requests, and saves a full-page
-screenshot.
+image decoded, lists tables cut off by a scroll box (on screen and with the print style sheet),
+collects console messages, exceptions and network requests, and saves a full-page screenshot.
 """
 
 from __future__ import annotations
@@ -38,6 +38,16 @@ CHROMIUM_FLAGS = (
     "--remote-debugging-port=0",
 )
 
+#: Tables cut off by a scrolling or clipping ancestor shorter than the table (section id: first header).
+CLIPPED_TABLES = """
+[...document.querySelectorAll("table")].filter((table) => {
+  for (let box = table.parentElement; box && box !== document.body; box = box.parentElement) {
+    if (getComputedStyle(box).overflowY !== "visible" && box.clientHeight + 1 < table.offsetHeight) return true;
+  }
+  return false;
+}).map((table) => `${(table.closest("section") || {}).id}: ${(table.querySelector("th") || {}).textContent}`)
+"""
+
 #: Runs in the page after load: decode every image, describe sections. The report itself has no JS.
 PAGE_CHECKS = """
 (async () => {
@@ -52,9 +62,9 @@ PAGE_CHECKS = """
     height: s.getBoundingClientRect().height}));
   return {title: document.title, images, sections, scripts: document.scripts.length,
           width: document.documentElement.scrollWidth, height: document.documentElement.scrollHeight,
-          text: document.body.innerText};
+          text: document.body.innerText, clipped: CLIPPED};
 })()
-"""
+""".replace("CLIPPED", CLIPPED_TABLES)
 
 
 def find_chromium() -> str | None:
@@ -268,6 +278,10 @@ def inspect_page(path: Path, screenshot: Path, width: int = 1280, max_height: in
             )
             shot = tools.call("Page.captureScreenshot", format="png", captureBeyondViewport=False)
             screenshot.write_bytes(base64.b64decode(shot["data"]))
+            # as printed: the same page with the print style sheet applied
+            tools.call("Emulation.setEmulatedMedia", media="print")
+            printed = tools.call("Runtime.evaluate", expression=CLIPPED_TABLES, returnByValue=True)
+            checks["print_clipped"] = printed["result"]["value"]
             tools.ws.close()
         finally:
             _stop(process)

@@ -15,8 +15,9 @@ from test_report_aggregate import manifest_frame, write_test_manifest
 from datacur.errors import ManifestError, OutputError
 from datacur.filtering import filter_manifest_file
 from datacur.indexing import index_dataset
-from datacur.manifest import new_metadata, read_manifest, write_manifest
-from datacur.report import default_output, write_report
+from datacur.manifest import new_metadata, read_manifest, read_metadata, write_manifest
+from datacur.report import aggregate, default_output, write_report
+from datacur.report.html import size
 from datacur.synth import synthesize
 
 SECTIONS = ["overview", "routes", "scenarios", "speed", "label-changes", "problems"]
@@ -138,7 +139,8 @@ def test_overview_numbers(compared, dataset):
         in overview
     )
     assert f"{frame.height / 4 / 3600:,.1f} h" in overview
-    assert 'unknown</div><div class="label">disk footprint' in overview
+    total, _, _ = aggregate.route_disk_bytes(read_metadata(dataset["raw"]))  # None before the index wrote it
+    assert f'{"unknown" if total is None else size(total)}</div><div class="label">disk footprint' in overview
     assert "<code>index</code>" in overview and "<code>filter</code>" not in overview
 
 
@@ -336,9 +338,80 @@ def test_routes_table_agrees_with_the_filter_waterfall(tmp_path):
     dropped = frame.filter(pl.col("route").is_in(routes.implode()))
     invalid = int((~dropped["valid"]).sum())
     assert invalid > 0  # the difference the note explains
-    assert f"These routes also hold {invalid:,} invalid frames ({dropped.height:,} frames in all)" in text
+    assert (
+        f"These routes also hold {invalid:,} invalid frames ({dropped.height:,} frames in all); the filter counts those under its valid step"
+        in text
+    )
     compare = section_text(text, "compare")
     assert (
         f'<td><code>route-policy</code></td><td class="num">{step.rows_in:,}</td><td class="num">{step.dropped:,}'
         in compare
+    )
+
+
+def test_scenarios_with_nothing_kept_name_the_main_drop_reason(compared, dataset):
+    _, text, _ = compared
+    keep_all = read_manifest(dataset["keep_all"])
+    per_scenario = keep_all.group_by("scenario").agg(pl.col("kept").sum())
+    empty = per_scenario.filter(pl.col("kept") == 0)["scenario"].to_list()
+    assert empty  # the synthetic set has scenarios whose only routes the route policy drops
+    compare = section_text(text, "compare")
+    chart = next(
+        base64.b64decode(image["src"].split(",", 1)[1]).decode("utf-8")
+        for image in Page(compare).images
+        if image["alt"].startswith("Kept fraction per scenario")
+    )
+    labels = re.findall(r"<!-- (.*?) -->", chart)  # matplotlib writes each text as a comment
+    for scenario in empty:
+        rows = keep_all.filter(pl.col("scenario") == scenario)
+        top = rows.group_by("drop_reason", "drop_rule").len().sort("len", descending=True).row(0)
+        assert top[0] == "route-policy" or top[0] == "valid"
+        if top[2] == rows.height:
+            expected = f"0.0% · dropped by {top[0]} ({top[1]})"
+        else:
+            expected = (
+                f"0.0% · dropped mostly by {top[0]} ({top[1]}): {top[2] / rows.height:.0%} of its frames"
+            )
+        assert any(label.startswith(expected) for label in labels), (expected, labels)
+    assert sum("dropped" in label for label in labels) == len(empty)  # only those scenarios
+
+
+def test_the_scenario_table_is_not_in_a_scroll_box_and_prints_in_full(compared):
+    _, text, _ = compared
+    scenarios = section_text(text, "scenarios")
+    assert "<table" in scenarios and 'class="scroll"' not in scenarios
+    style = text.split("<style>", 1)[1].split("</style>", 1)[0]
+    printed = re.search(r"@media print \{(.*)\}", style, flags=re.S)
+    assert printed and re.search(r"\.scroll \{[^}]*max-height: none[^}]*overflow: visible", printed.group(1))
+
+
+def disk_card(tmp_path, routes: list[dict]) -> str:
+    """The overview's disk footprint card (value and label) of a manifest with these metadata routes."""
+    tmp_path.mkdir(exist_ok=True)
+    frame, metadata = manifest_frame(routes=3, frames=20)
+    write_manifest(frame, tmp_path / "m.parquet", {**metadata, "routes": routes})
+    write_report(tmp_path / "m.parquet", tmp_path / "r.html")
+    overview = section_text((tmp_path / "r.html").read_text(encoding="utf-8"), "overview")
+    value, label = re.search(
+        r'<div class="value">([^<]*)</div><div class="label">(disk footprint[^<]*)</div>', overview
+    ).groups()
+    return f"{value} | {label}"
+
+
+def test_disk_footprint_sums_the_routes_disk_bytes(tmp_path):
+    from datacur import __version__
+
+    _, metadata = manifest_frame(routes=3, frames=20)
+    entries = metadata["routes"]  # 3 routes with frames and an empty FAILED_ folder
+    sizes = [1_200_000_000, 350_000_000, 2_000_000, 0]
+    measured = [{**e, "disk_bytes": n} for e, n in zip(entries, sizes, strict=True)]
+    assert disk_card(tmp_path / "all", measured) == "1.6 GB | disk footprint"
+    assert disk_card(tmp_path / "mb", [{**e, "disk_bytes": 2_500_000} for e in entries]) == (
+        "10.0 MB | disk footprint"
+    )
+    again = f"re-index with datacur &gt;= {__version__}"
+    assert disk_card(tmp_path / "none", entries) == f"unknown | disk footprint ({again})"
+    partly = [*measured[:2], *entries[2:]]
+    assert disk_card(tmp_path / "part", partly) == (
+        f"≥ 1.6 GB | disk footprint (2 of 4 routes measured; {again})"
     )

@@ -408,3 +408,43 @@ def test_error_kinds_with_examples(sample):
     assert changes.route_errors(routes).rows() == [
         ("Accident/FAILED_Town12_Rep0_99_route99", "empty route folder")
     ]
+
+
+def test_drop_reasons_from_a_keep_all_manifest_and_re_derived_from_the_lineage_agree(tmp_path):
+    from datacur.filtering import filter_manifest_file
+    from datacur.report import load
+
+    manifest = write_test_manifest(tmp_path / "m.parquet", routes=15, frames=40, invalid_share=0.1)
+    base, _ = load(manifest)
+    keep_all, keep_all_meta = load(filter_manifest_file(manifest, tmp_path / "k.parquet", keep_all=True)[0])
+    filtered, filtered_meta = load(filter_manifest_file(manifest, tmp_path / "f.parquet")[0])
+    told = changes.drop_reasons(base, keep_all, keep_all_meta)
+    derived = changes.drop_reasons(base, filtered, filtered_meta)
+    kept = changes.kept_in(base, filtered)
+    assert told.is_null().to_list() == derived.is_null().to_list() == kept.to_list()
+    early = told.str.starts_with("valid") | told.str.starts_with("route-policy")
+    assert early.sum() > 0 and (~early).sum() > 0
+    assert (told.filter(early) == derived.filter(early)).all()
+    assert set(told.filter(~early).drop_nulls()) <= {"skip-first (skip_window)", "label-change (redundant)"}
+    assert set(derived.filter(~early).drop_nulls()) == {"skip-first, label-change"}
+    assert set(told.filter(~base["valid"])) == {"valid (invalid)"}
+    # without a lineage to re-derive from, a dropped frame is only "not in the after-manifest"
+    alone = changes.drop_reasons(base, filtered, {})
+    assert set(alone.drop_nulls()) == {"not in the after-manifest"}
+
+
+def test_dominant_reason_per_scenario():
+    frame = pl.DataFrame({"scenario": ["x", "x", "x", "y", "y", "z"]})
+    reasons = pl.Series(["a (r)", "a (r)", "b", None, "b", None])
+    table = changes.dominant_reason(frame, reasons, "scenario").sort("scenario")
+    assert table.rows() == [("x", "a (r)", pytest.approx(2 / 3)), ("y", "b", 1.0)]
+
+
+def test_route_disk_bytes_sums_the_routes_that_have_it():
+    routes = [{"route": "a", "disk_bytes": 10}, {"route": "b", "disk_bytes": 0}, {"route": "c"}]
+    assert aggregate.route_disk_bytes({"routes": routes}) == (10, 2, 3)
+    assert aggregate.route_disk_bytes({"routes": routes[2:]}) == (None, 0, 1)
+    assert aggregate.route_disk_bytes({}) == (None, 0, 0)
+    frame = pl.DataFrame({"rgb_bytes": [10, 20, None]})
+    assert aggregate.disk_bytes(frame, {"routes": routes}) == 10  # the routes' sizes come first
+    assert aggregate.disk_bytes(frame, {"routes": routes[2:]}) == 30

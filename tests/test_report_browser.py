@@ -29,7 +29,8 @@ SECTIONS = ["overview", "routes", "scenarios", "speed", "label-changes", "compar
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     folder = tmp_path_factory.mktemp("browser")
-    synthesize(folder / "data", routes=8, seed=5, faults=True, frames=(80, 160))
+    # 30 routes give 23 scenarios: a scenario table taller than any scroll box would be
+    synthesize(folder / "data", routes=30, seed=5, faults=True, frames=(40, 80))
     index_dataset([folder / "data"], folder / "raw.parquet", workers=1)
     filter_manifest_file(folder / "raw.parquet", folder / "filtered.parquet")
     out = folder / "report.html"
@@ -99,6 +100,13 @@ def test_page_fits_the_window_and_reads(seen):
         assert phrase in text
 
 
+def test_no_table_is_cut_off_on_screen_or_in_print(seen, report):
+    """The scenario table shows every row on screen; printed, no table is cut off by a scroll box."""
+    assert report.read_text(encoding="utf-8").count("<tr><td>") > 40  # tables long enough to clip
+    assert not [t for t in seen.checks["clipped"] if t.startswith("scenarios:")]
+    assert seen.checks["print_clipped"] == []
+
+
 def test_screenshot_is_the_whole_page_and_not_blank(seen):
     from PIL import Image
 
@@ -125,3 +133,22 @@ def test_the_checks_catch_a_broken_image_and_a_console_error(report, tmp_path):
     assert all(image["error"] is None for image in seen.checks["images"][1:])
     assert seen.console_errors == ["boom"]
     assert seen.exceptions and "undefined_call" in seen.exceptions[0]
+
+
+def test_the_clipping_check_catches_a_scroll_box(report, tmp_path):
+    """The same check fails on a page whose scenario table sits in a 200 px scroll box, also printed."""
+    text = report.read_text(encoding="utf-8")
+    start = text.index('<section id="scenarios">')
+    table = text.index("<table", start)
+    end = text.index("</table>", table) + len("</table>")
+    boxed = (
+        text[:table]
+        + '<div style="max-height: 200px; overflow: auto">'
+        + text[table:end]
+        + "</div>"
+        + text[end:]
+    )
+    (tmp_path / "boxed.html").write_text(boxed, encoding="utf-8")
+    seen = inspect_page(tmp_path / "boxed.html", tmp_path / "boxed.png")
+    assert [t for t in seen.checks["clipped"] if t.startswith("scenarios:")] == ["scenarios: scenario"]
+    assert seen.checks["print_clipped"] == ["scenarios: scenario"]

@@ -47,6 +47,7 @@ OPTIONAL = (
     "keep_reason",
     "kept",
     "drop_reason",
+    "drop_rule",
 )
 
 #: Parameters of the label-change test, with the filter's defaults.

@@ -53,8 +53,27 @@ def status_group(status: pl.Expr) -> pl.Expr:
     )
 
 
+def route_disk_bytes(metadata: dict) -> tuple[int | None, int, int]:
+    """(sum of the routes' `disk_bytes`, routes that have the key, routes) from the metadata's routes.
+
+    `datacur index` records each route folder's file sizes as an integer `disk_bytes`; manifests
+    indexed before it did have no such key (sum None).
+    """
+    entries = [e for e in metadata.get("routes") or [] if isinstance(e, dict)]
+    sizes = [
+        int(e["disk_bytes"])
+        for e in entries
+        if isinstance(e.get("disk_bytes"), int | float) and not isinstance(e.get("disk_bytes"), bool)
+    ]
+    return (sum(sizes) if sizes else None), len(sizes), len(entries)
+
+
 def disk_bytes(frame: pl.DataFrame, metadata: dict) -> int | None:
-    """Bytes on disk if the manifest knows them (a `*bytes*` column or metadata key), else None."""
+    """Bytes on disk if the manifest knows them: the routes' `disk_bytes` (route_disk_bytes), else a
+    `*bytes*` column or metadata key; None when it has none of them."""
+    total, _, _ = route_disk_bytes(metadata)
+    if total is not None:
+        return total
     for key in ("disk_bytes", "bytes", "size_bytes", "total_bytes"):
         if isinstance(metadata.get(key), int | float):
             return int(metadata[key])
@@ -86,6 +105,7 @@ def overview(frame: pl.DataFrame, metadata: dict, routes: pl.DataFrame) -> dict[
         "fps": fps,
         "hours": frame.height / fps / 3600 if fps else None,
         "disk_bytes": disk_bytes(frame, metadata),
+        "disk_routes": route_disk_bytes(metadata)[1:],
         "format": metadata.get("format"),
         "roots": metadata.get("roots") or [metadata.get("root")],
         "kind": manifest_kind(frame),

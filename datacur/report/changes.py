@@ -11,6 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import polars as pl
 
+from datacur.filters.route_policy import policy_reason
 from datacur.labels import SPEED_CLASSES, speed_class_index
 
 #: The checkpoint whose angle a timeline shows (the 10th, the last one TF++ trains on).
@@ -105,6 +106,78 @@ def kept_share_by(frame: pl.DataFrame, kept: pl.Series, by: str) -> pl.DataFrame
         .agg(pl.len().alias("frames"), pl.col("kept").sum().cast(pl.Int64))
         .with_columns((pl.col("kept") / pl.col("frames")).alias("share"))
         .sort(["frames", by], descending=[True, False])
+    )
+
+
+#: Columns each route policy reads (policy_reason); a policy whose columns are missing is not inferred.
+_POLICY_COLUMNS = {
+    "tfpp": ("route", "route_status", "route_score", "num_infractions", "infractions_min_speed_infractions"),
+    "perfect": ("route_status",),
+    "completed": ("route_completion",),
+    "all": (),
+}
+
+
+def drop_reasons(base: pl.DataFrame, other: pl.DataFrame, metadata: dict | None) -> pl.Series:
+    """For each row of `base`: why `other` does not keep it ("route-policy (failed_status)", ...), null
+    when it does.
+
+    A --keep-all `other` says why (drop_reason, with its drop_rule); for a filtered `other` the reason
+    is re-derived from `base` with the steps of the filter's lineage: the first of `valid` (invalid
+    frame) and `route-policy` (its policy's rule) that drops the row, else the filter's other steps.
+    """
+    kept = kept_in(base, other)
+    if "drop_reason" in other.columns:
+        keys = [k for k in (*_keys(base), "frame") if k in other.columns]
+        rule = pl.col("drop_rule") if "drop_rule" in other.columns else pl.lit(None, pl.String)
+        labels = other.select(
+            *keys,
+            pl.when(rule.is_not_null())
+            .then(pl.format("{} ({})", pl.col("drop_reason"), rule))
+            .otherwise(pl.col("drop_reason"))
+            .alias("reason"),
+        ).unique(keys, keep="first")
+        rows = base.select(keys).with_row_index("row").join(labels, on=keys, how="left").sort("row")
+        reason = rows["reason"]
+    else:
+        reason = base.with_columns(_inferred_reason(base, metadata))["reason"]
+    return (
+        pl.DataFrame({"kept": kept, "reason": reason.fill_null("not in the after-manifest")})
+        .select(pl.when(~pl.col("kept")).then(pl.col("reason")).alias("drop_reason"))
+        .to_series()
+    )
+
+
+def _inferred_reason(base: pl.DataFrame, metadata: dict | None) -> pl.Expr:
+    """The filter lineage's valid and route-policy steps re-applied to `base`, first match wins."""
+    entries = ((filter_step(metadata) or {}).get("parameters") or {}).get("filters") or []
+    named = [e for e in entries if isinstance(e, dict) and isinstance(e.get("name"), str)]
+    parts, others = [], []
+    for entry in named:
+        policy = (entry.get("params") or {}).get("policy", "tfpp")
+        if entry["name"] == "valid":
+            parts.append(pl.when(~pl.col("valid")).then(pl.lit("valid (invalid)")))
+        elif entry["name"] == "route-policy" and all(
+            c in base.columns for c in _POLICY_COLUMNS.get(policy, ("?",))
+        ):
+            parts.append(pl.format("route-policy ({})", policy_reason(policy)))
+        else:
+            others.append(entry["name"])
+    fallback = pl.lit(", ".join(others) if others else None, pl.String)
+    return pl.coalesce(*parts, fallback).alias("reason")
+
+
+def dominant_reason(frame: pl.DataFrame, reasons: pl.Series, by: str) -> pl.DataFrame:
+    """Per value of `by`: the most frequent of `reasons` (nulls left out) and its share of the non-null ones."""
+    return (
+        frame.select(pl.col(by).fill_null("(none)"), reasons.alias("reason"))
+        .filter(pl.col("reason").is_not_null())
+        .group_by(by, "reason")
+        .agg(pl.len().alias("frames"))
+        .with_columns((pl.col("frames") / pl.col("frames").sum().over(by)).alias("reason_share"))
+        .sort(["frames", "reason"], descending=[True, False])
+        .unique(by, keep="first", maintain_order=True)
+        .select(by, "reason", "reason_share")
     )
 
 

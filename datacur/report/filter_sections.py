@@ -147,7 +147,10 @@ def compare_section(ctx: Context) -> Section:
         rows = [[r["outcome"], code(r["reason"]), count(r["frames"])] for r in reasons.iter_rows(named=True)]
         body.append(heading("Why frames were kept"))
         body.append(table(["outcome", "reason", "frames"], rows, [False, False, True]))
-    by_scenario = changes.kept_share_by(base, kept, "scenario")
+    by_scenario = _with_drop_notes(
+        changes.kept_share_by(base, kept, "scenario"),
+        changes.dominant_reason(base, changes.drop_reasons(base, other, ctx.other_metadata), "scenario"),
+    )
     by_class = changes.kept_share_by_class(base, kept, ctx.classes)
     overall = kept_rows / max(base.height, 1)
     body.append(
@@ -161,8 +164,10 @@ def compare_section(ctx: Context) -> Section:
                 reference=overall,
                 reference_label=f"all: {overall:.1%}",
                 width=plots.FULL,
+                notes=by_scenario["note"].to_list(),
             ),  # fmt: skip
-            "Kept fraction per scenario.",
+            "Kept fraction per scenario; a scenario with no frame kept names the filter (and rule) that "
+            "dropped most of its frames.",
         )
     )
     before = aggregate.class_histograms(base, ctx.classes)
@@ -210,6 +215,23 @@ def compare_section(ctx: Context) -> Section:
     headers = ["class", "speed (m/s)", "before", "share", "after", "share", "kept"]
     body.append(table(headers, rows, [True] * len(headers)))
     return Section("compare", "Before and after filtering", "\n".join(body))
+
+
+def _with_drop_notes(shares: pl.DataFrame, dominant: pl.DataFrame) -> pl.DataFrame:
+    """`shares` (kept_share_by) with a `note` naming the main drop reason of scenarios with nothing kept."""
+    reason = pl.format("dropped by {}", pl.col("reason"))
+    percent = (pl.col("reason_share") * 100).round(0).cast(pl.Int64)
+    partly = pl.format("dropped mostly by {}: {}% of its frames", pl.col("reason"), percent)
+    note = (
+        pl.when(pl.col("kept") > 0)
+        .then(pl.lit(None, pl.String))
+        .when(pl.col("reason_share") >= 0.995)
+        .then(reason)
+        .otherwise(partly)
+    )
+    return shares.join(dominant, on="scenario", how="left", maintain_order="left").with_columns(
+        note.alias("note")
+    )
 
 
 def problems_section(ctx: Context) -> Section:

@@ -53,6 +53,9 @@ table.facts th { background: none; color: var(--muted); font-weight: normal; }
 .scroll table { margin: 0; }
 footer { color: var(--muted); font-size: 12px; text-align: center; padding: 0 0 24px; }
 @media (max-width: 900px) { .grid { grid-template-columns: 1fr; } }
+@media print { body { background: #fff; } nav { display: none; }
+               .scroll { max-height: none; overflow: visible; border: none; }
+               figure, tr { break-inside: avoid; } section { border: none; } }
 """
 
 PAGE = Template("""<!doctype html>

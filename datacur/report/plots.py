@@ -88,8 +88,9 @@ def hbar(
     reference: float | None = None,
     reference_label: str | None = None,
     width: float = HALF,
+    notes: Sequence[str | None] | None = None,
 ) -> bytes:
-    """Horizontal bars, first label on top, each bar labelled with its value."""
+    """Horizontal bars, first label on top, each bar labelled with its value (and its note, if any)."""
     count = max(len(labels), 1)
     figure, ax = _figure(width, 0.7 + 0.24 * count)
     positions = np.arange(len(labels))
@@ -105,6 +106,8 @@ def hbar(
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
         text = [f"{v:,.0f}" for v in values]
+    if notes is not None:
+        text = [f"{t} · {note}" if note else t for t, note in zip(text, notes, strict=True)]
     ax.bar_label(bars, text, padding=3, fontsize=7.5, color=INK, bbox=_LABEL_BOX)
     top = max([float(v) for v in values] + [reference or 0.0, 1e-9])
     ax.set_xlim(0, top * 1.16)
@@ -134,10 +137,18 @@ def histogram(values: np.ndarray, xlabel: str, ylabel: str, bins: int = 30, widt
     return render(figure)
 
 
+#: tab10, then tab20's light shades in an order where each differs clearly from the two colours before
+#: it (never a dark / light pair of one hue side by side, as tab20's own order has: Town12 / Town13).
+_LIGHT_ORDER = (3, 2, 0, 1, 5, 9, 8, 6, 7, 4)
+TOWN_PALETTE = (
+    *colormaps["tab10"].colors,
+    *(colormaps["tab20"].colors[2 * hue + 1] for hue in _LIGHT_ORDER),
+)
+
+
 def town_colors(towns: Sequence[str]) -> dict[str, tuple]:
-    """A fixed colour per town, in sorted order, from a qualitative map."""
-    palette = colormaps["tab20"].colors if len(towns) > 10 else colormaps["tab10"].colors
-    return {town: palette[i % len(palette)] for i, town in enumerate(sorted(towns))}
+    """A colour per town, assigned in town order from TOWN_PALETTE (neighbours differ clearly)."""
+    return {town: TOWN_PALETTE[i % len(TOWN_PALETTE)] for i, town in enumerate(sorted(towns))}
 
 
 def stacked_hbar(
@@ -196,25 +207,24 @@ def grouped_bars(
     return render(figure)
 
 
-def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequence[float] | None) -> bytes:
-    """TF++ class weights per class, with the paper's weights as markers when given."""
+#: Label of the paper's weights in the weights chart (the tests find its bars by it).
+PAPER_LABEL = "paper (TF++ data)"
+
+
+def weight_figure(classes: Sequence[float], weights: np.ndarray, reference: Sequence[float] | None) -> Figure:
+    """The figure of `weight_bars`: this manifest's weight per class as a labelled bar and, when given,
+    the paper's weight as a narrow orange bar to its right, clear of the value label above the bar."""
     figure, ax = _figure(HALF, 3.0)
     positions = np.arange(len(classes))
-    bars = ax.bar(positions, weights, color=BLUE, width=0.6, label="this manifest")
+    # this manifest's bar spans [p - 0.4, p + 0.12]; its label is centred on it, the paper's bar
+    # starts at p + 0.17, so a label as wide as the bar never reaches it
+    shift = -0.14 if reference is not None else 0.0
+    bars = ax.bar(positions + shift, weights, color=BLUE, width=0.52, label="this manifest")
     ax.bar_label(
-        bars, [f"{w:.2f}" if w < 100 else f"{w:,.0f}" for w in weights], padding=2, fontsize=7.5, color=INK
+        bars, [f"{w:.2f}" if w < 100 else f"{w:,.0f}" for w in weights], padding=2, fontsize=7, color=INK
     )
     if reference is not None:
-        ax.scatter(
-            positions,
-            reference,
-            marker="_",
-            s=420,
-            linewidths=2.2,
-            color=ORANGE,
-            zorder=3,
-            label="paper (TF++ data)",
-        )
+        ax.bar(positions + 0.28, reference, color=ORANGE, width=0.22, label=PAPER_LABEL)
     ax.axhline(1.0, color=GREY, linewidth=0.8, linestyle=":")
     ax.set_yscale("log")
     values = [*weights, *(reference or [])]
@@ -225,12 +235,18 @@ def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequen
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}" if v < 1e4 else _thousands(v)))
     ax.yaxis.set_minor_locator(NullLocator())
     ax.set_ylim(low, high)
+    ax.set_xlim(-0.6, len(classes) - 0.4)
     ax.set_xticks(positions, class_labels(classes))
     ax.set_xlabel("speed class (m/s)")
     ax.set_ylabel("weight  N / (K · n_c), log scale")
     ax.grid(axis="y", color=LIGHT, linewidth=0.8)
     ax.legend(frameon=False, fontsize=8)
-    return render(figure)
+    return figure
+
+
+def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequence[float] | None) -> bytes:
+    """TF++ class weights per class, with the paper's weights beside them when given (SVG)."""
+    return render(weight_figure(classes, weights, reference))
 
 
 def speed_heatmap(counts: np.ndarray, target_edges: np.ndarray, speed_edges: np.ndarray) -> bytes:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
+from datacur import __version__
 from datacur.errors import DatacurError
 from datacur.filters.route_policy import policy_reason
 from datacur.labels import SPEED_CLASSES
@@ -51,7 +52,7 @@ def overview_section(ctx: Context) -> Section:
                 (count(summary["scenarios"]), "scenarios"),
                 (count(summary["towns"]), "towns"),
                 ("–" if hours is None else f"{hours:,.1f} h", f"of driving at {summary['fps'] or '?'} fps"),
-                (size(summary["disk_bytes"]), "disk footprint"),
+                _disk_card(summary["disk_bytes"], *summary["disk_routes"]),
             ]
         ),
         facts(
@@ -85,6 +86,16 @@ def overview_section(ctx: Context) -> Section:
     else:
         body.append(paragraph("The metadata records no lineage.", "note"))
     return Section("overview", "Overview", "\n".join(body))
+
+
+def _disk_card(total: int | None, measured: int, routes: int) -> tuple[str, str]:
+    """The disk footprint card: the routes' disk_bytes summed, or why it is unknown or partial."""
+    again = f"re-index with datacur >= {__version__}"
+    if total is None:
+        return "unknown", f"disk footprint ({again})"
+    if 0 < measured < routes:
+        return f"≥ {size(total)}", f"disk footprint ({measured:,} of {routes:,} routes measured; {again})"
+    return size(total), "disk footprint"
 
 
 def routes_section(ctx: Context) -> Section:
@@ -177,7 +188,7 @@ def _valid_frames_text(dropped: pl.DataFrame) -> str:
     if invalid:
         text += (
             f" These routes also hold {invalid:,} invalid frame{'s' if invalid != 1 else ''} "
-            f"({valid + invalid:,} frames in all), counted by the filter as dropped by valid."
+            f"({valid + invalid:,} frames in all); the filter counts those under its valid step."
         )
     return text
 
@@ -222,7 +233,7 @@ def scenarios_section(ctx: Context) -> Section:
             ["scenario", "routes", "frames", "share", "towns"],
             rows,
             [False, True, True, True, True],
-            scroll=True,
+            wide=True,
         )
     )
     return Section("scenarios", "Scenarios", "\n".join(body))
@@ -280,7 +291,7 @@ def speed_section(ctx: Context) -> Section:
             figure(
                 plots.weight_bars(classes, np.asarray(weights["weights"]), reference),
                 "TF++ class weights N / (K · n_c) of the hard counts (+1 per class)"
-                + (", with the paper's weights for its data." if reference else "."),
+                + (", each with the paper's weight for its data beside it (orange)." if reference else "."),
             )
             if weights
             else paragraph("No weights: no frame has a usable label.", "note"),
@@ -295,10 +306,12 @@ def speed_section(ctx: Context) -> Section:
             f"{r['two_hot']:,.1f}",
             share(r["two_hot_share"]),
             f"{weights['weights'][r['class']]:,.2f}" if weights else "–",
+            *([f"{reference[r['class']]:.2f}"] if reference else []),
         ]
         for r in histograms.iter_rows(named=True)
     ]
     headers = ["class", "speed (m/s)", "hard frames", "share", "two-hot mass", "share", "TF++ weight"]
+    headers += ["paper's weight"] if reference else []
     body.append(table(headers, rows, [True] * len(headers)))
     counts, target_edges, speed_edges = aggregate.speed_target_histogram(frame)
     body.append(
