@@ -14,6 +14,8 @@ _API = {
     "scan_manifest": "datacur.manifest",
     "write_manifest": "datacur.manifest",
     "read_metadata": "datacur.manifest",
+    "path_expr": "datacur.manifest",
+    "disk_path": "datacur.manifest",
     "index_dataset": "datacur.indexing",
     "filter_manifest": "datacur.filtering",
     "compute_weights": "datacur.weighting",
@@ -40,12 +42,14 @@ if TYPE_CHECKING:  # the real signatures for type checkers; at run time `__getat
     from datacur.labels import speed_class_index as speed_class_index
     from datacur.labels import two_hot_decode as two_hot_decode
     from datacur.labels import two_hot_encode as two_hot_encode
+    from datacur.manifest import path_expr as path_expr
     from datacur.manifest import read_manifest as read_manifest
     from datacur.manifest import read_metadata as read_metadata
     from datacur.manifest import scan_manifest as scan_manifest
     from datacur.manifest import write_manifest as write_manifest
     from datacur.metrics import compute_metrics as compute_metrics
     from datacur.report import write_report as write_report
+    from datacur.scanners.walk import disk_path as disk_path  # datacur.manifest re-exports it
     from datacur.synth import synthesize as synthesize
     from datacur.weighting import compute_weights as compute_weights
 

@@ -26,6 +26,7 @@ from datacur.errors import ManifestError, ScanError
 from datacur.manifest import ManifestWriter, check_replaceable, lineage_step, new_metadata, read_metadata
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.scanners import Scanner
+from datacur.scanners.walk import manifest_text
 from datacur.scanners.worker import from_ipc, init_worker, scan_task
 
 #: progress(routes_done, routes_total, frames_done)
@@ -46,6 +47,10 @@ class IndexSummary:
     error_kinds: dict[str, int] = field(default_factory=dict)
     empty_routes: int = 0
     route_errors: int = 0
+    #: names (route folder paths, files in sensor folders) that are not valid UTF-8, and the routes
+    #: holding them: the manifest writes their undecodable bytes as `\xHH` (datacur.manifest.disk_path)
+    undecodable_names: int = 0
+    undecodable_routes: int = 0
     seconds: float = 0.0
 
 
@@ -119,14 +124,18 @@ def index_dataset(
     workers: int | None = None,
     progress: Progress | None = None,
 ) -> IndexSummary:
-    """Index the route folders under `roots` into one manifest at `output`; returns a summary."""
+    """Index the route folders under `roots` into one manifest at `output`; returns a summary.
+
+    The manifest records each root as an absolute path (the `root` column and metadata), so its
+    relative `*_path` columns resolve from any working folder (datacur.manifest.path_expr).
+    """
     started = time.perf_counter()
-    roots = [str(root) for root in roots]
+    roots = [os.path.abspath(os.fsdecode(root)) for root in roots]
     if not roots:
         raise ScanError("give at least one dataset root")
     for root in roots:
         if not Path(root).is_dir():
-            raise ScanError(f"{root}: not a folder")
+            raise ScanError(f"{manifest_text(root)}: not a folder")
     output = Path(output) if output is not None else default_output(roots)
     check_replaceable(output)  # before the scan, not after it
     if fmt == "auto":
@@ -134,25 +143,32 @@ def index_dataset(
     scanner: Scanner = load_plugin(SCANNERS, fmt)
     schema = scanner.schema()
 
+    # Paths as the manifest writes them (valid UTF-8, walk.manifest_text) key the routes; the
+    # scanner gets the file-system paths.
+    texts = {root: manifest_text(root) for root in roots}
     routes: list[tuple[str, str, str]] = []  # (root, route folder, route relative to the root)
     seen: dict[str, str] = {}
     for root in roots:
         found = scanner.find_routes(Path(root))
         if not found:
-            raise ScanError(f"{root}: no {fmt} route folders found; check the path or the --format")
+            raise ScanError(f"{texts[root]}: no {fmt} route folders found; check the path or the --format")
         for route_dir in found:
-            route = route_dir.relative_to(root).as_posix()
+            route = manifest_text(route_dir.relative_to(root).as_posix())
             if route in seen:
                 raise ScanError(
-                    f"route {route} is in both {seen[route]} and {root}; index each copy separately"
+                    f"route {route} is in both {seen[route]} and {texts[root]}; index each copy separately"
                 )
-            seen[route] = root
+            seen[route] = texts[root]
             routes.append((root, str(route_dir), route))
 
-    previous = _previous_manifest(output, fmt, roots, schema)
+    root_texts = [texts[root] for root in roots]
+    previous = _previous_manifest(output, fmt, root_texts, schema)
     old_routes = {(r.get("root"), r["route"]): r for r in (previous or {}).get("routes", [])}
+    if type(scanner).__module__.startswith("datacur."):
+        # A route indexed before the built-in scanners recorded `disk_bytes` is read again.
+        old_routes = {key: info for key, info in old_routes.items() if "disk_bytes" in info}
     jobs = [
-        (scanner, root, route_dir, old_routes.get((root, route), {}).get("fingerprint"))
+        (scanner, root, route_dir, old_routes.get((texts[root], route), {}).get("fingerprint"))
         for root, route_dir, route in routes
     ]
 
@@ -163,7 +179,7 @@ def index_dataset(
     with ManifestWriter(output, schema) as writer:
         for done, (kind, rows, info) in enumerate(_run(jobs, workers), start=1):
             root, _, route = routes[done - 1]
-            key = (root, route)
+            key = (texts[root], route)
             if kind == "reused":
                 if old_table is None:
                     old_table, old_slices = _route_slices(output)
@@ -179,7 +195,12 @@ def index_dataset(
             _count(summary, info)
             if progress is not None:
                 progress(done, len(jobs), summary.frames)
-        parameters = {"roots": roots, "format": fmt, "workers": workers, "output": str(output)}
+        parameters = {
+            "roots": root_texts,
+            "format": fmt,
+            "workers": workers,
+            "output": manifest_text(str(output)),
+        }
         step = lineage_step(
             "index",
             parameters,
@@ -189,7 +210,7 @@ def index_dataset(
             routes_reused=summary.routes_reused,
             seconds=round(time.perf_counter() - started, 3),
         )
-        writer.metadata = new_metadata(fmt, roots, scanner.fps, route_infos, [step])
+        writer.metadata = new_metadata(fmt, root_texts, scanner.fps, route_infos, [step])
     summary.seconds = time.perf_counter() - started  # including the last row group's write
     return summary
 
@@ -202,6 +223,9 @@ def _count(summary: IndexSummary, info: dict) -> None:
         summary.error_kinds[kind] = summary.error_kinds.get(kind, 0) + count
     summary.empty_routes += frames == 0
     summary.route_errors += bool(info.get("error"))
+    undecodable = info.get("undecodable_names") or 0
+    summary.undecodable_names += undecodable
+    summary.undecodable_routes += undecodable > 0
 
 
 @contextlib.contextmanager

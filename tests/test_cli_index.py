@@ -110,3 +110,19 @@ def test_refuses_to_overwrite_a_file_that_is_not_a_manifest(dataset, tmp_path):
     result = run("index", dataset, "-o", notes, "--workers", "1")
     assert result.exit_code == 1 and result.output.count("\n") == 1
     assert "exists and is not a datacur manifest" in result.output and notes.read_text() == "keep me"
+
+
+def test_names_that_are_not_utf8_are_warned_about_once(dataset, tmp_path):
+    import os
+
+    clean = run("index", dataset, "-o", tmp_path / "clean.parquet", "--workers", "1")
+    assert clean.exit_code == 0 and "warning" not in clean.output
+    rgb = os.fsencode(dataset / ROUTE / "rgb")
+    for stray in (b"/a\xff", b"/b\xfe"):
+        with open(rgb + stray, "wb") as handle:
+            handle.write(b"x")
+    result = run("index", dataset, "-o", tmp_path / "m.parquet", "--workers", "1")
+    assert result.exit_code == 0, result.output
+    assert "indexed 1 routes, 3 frames" in result.stdout
+    assert result.stderr.count("warning:") == 1
+    assert "2 names in 1 routes are not valid UTF-8" in result.stderr and "\\xHH" in result.stderr

@@ -177,3 +177,61 @@ assert pa.Table.from_pandas(pd.DataFrame({"a": pd.Categorical(["x"])})).num_rows
         'assert "pandas" not in sys.modules', 'assert "pandas" in sys.modules'
     )
     subprocess.run([sys.executable, "-c", third_party], check=True)
+
+
+def test_paths_resolve_from_another_folder(dataset, tmp_path, monkeypatch):
+    from datacur.manifest import path_expr
+
+    monkeypatch.chdir(dataset.parent)
+    index_dataset(["data"], "m.parquet", workers=1)  # the root given relative to this folder
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    out = tmp_path / "m.parquet"
+    meta = read_metadata(out)
+    assert meta["root"] == str(dataset) and meta["roots"] == [str(dataset)]
+    frame = read_manifest(out).with_columns(path_expr("measurements_path", meta), path_expr("rgb_path", meta))
+    assert frame["root"].unique().to_list() == [str(dataset)]
+    paths = frame["measurements_path"].drop_nulls().to_list() + frame["rgb_path"].to_list()
+    assert len(paths) == 14 and all(os.path.isabs(p) and os.path.isfile(p) for p in paths)
+    again = index_dataset([dataset], out, workers=1)  # the same roots, given otherwise: reused
+    assert again.routes_reused == 3
+
+
+def test_disk_bytes_per_route_and_kept_on_reindex(dataset, tmp_path):
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    by_route = {r["route"]: r["disk_bytes"] for r in read_metadata(out)["routes"]}
+    for route in (A, B):
+        files = [p for p in (dataset / route).rglob("*") if p.is_file()]
+        assert by_route[route] == sum(p.stat().st_size for p in files) > 0
+    assert by_route[EMPTY] == 0
+    index_dataset([dataset], out, workers=1)
+    assert {r["route"]: r["disk_bytes"] for r in read_metadata(out)["routes"]} == by_route
+
+
+def test_a_manifest_without_disk_bytes_is_read_again(dataset, tmp_path):
+    from datacur.manifest import write_manifest
+
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    meta = read_metadata(out)
+    old = [{k: v for k, v in r.items() if k != "disk_bytes"} for r in meta["routes"]]
+    write_manifest(read_manifest(out), out, {**meta, "routes": old})
+    summary = index_dataset([dataset], out, workers=1)
+    assert summary.routes_read == 3 and all("disk_bytes" in r for r in read_metadata(out)["routes"])
+
+
+def test_non_utf8_names_are_counted_for_the_summary(dataset, tmp_path):
+    with open(os.fsencode(dataset / A / "rgb") + b"/stray\xff", "wb") as handle:
+        handle.write(b"x")
+    os.rename(os.fsencode(dataset / B), os.fsencode(dataset / "HighwayCutIn") + b"/Town13_Rep1_\xe9")
+    out = tmp_path / "m.parquet"
+    summary = index_dataset([dataset], out, workers=2)
+    assert (summary.undecodable_names, summary.undecodable_routes) == (2, 2)
+    assert summary.frames == 7 and summary.route_errors == 1  # the empty folder only
+    frame = read_manifest(out)
+    assert "HighwayCutIn/Town13_Rep1_\\xe9" in frame["route"].to_list()
+    again = index_dataset([dataset], out, workers=1)
+    assert again.routes_reused == 3 and again.undecodable_names == 2
+    check_manifest(out)

@@ -139,3 +139,31 @@ def test_a_file_that_is_not_a_manifest_is_never_replaced(tmp_path):
     path = write_manifest(tiny_frame(), tmp_path / "m.parquet", metadata())
     write_manifest(tiny_frame().head(1), path, metadata())  # a manifest is replaced
     assert read_manifest(path).height == 1
+
+
+def test_path_expr_joins_the_root_of_each_row():
+    from datacur.manifest import path_expr
+
+    frame = pl.DataFrame(
+        {"root": ["/data/a", "/data/b", "/data/b"], "rgb_path": ["r/rgb/0000.jpg", None, "s/rgb/0001.jpg"]}
+    )
+    one = new_metadata("pdm-lite", ["/data/a/"], 4.0, [], [])
+    assert frame.select(path_expr("rgb_path", one))["rgb_path"].to_list() == [
+        "/data/a/r/rgb/0000.jpg",
+        None,
+        "/data/a/s/rgb/0001.jpg",
+    ]
+    several = new_metadata("pdm-lite", ["/data/a", "/data/b"], 4.0, [], [])
+    assert frame.select(path_expr("rgb_path", several))["rgb_path"].to_list() == [
+        "/data/a/r/rgb/0000.jpg",
+        None,
+        "/data/b/s/rgb/0001.jpg",
+    ]
+    with pytest.raises(ManifestError, match="re-index it"):
+        path_expr("rgb_path", new_metadata("pdm-lite", ["data"], 4.0, [], []))
+
+
+def test_disk_path_is_exported():
+    import datacur
+
+    assert datacur.disk_path("a/\\xff") == "a/\udcff" and datacur.path_expr is not None

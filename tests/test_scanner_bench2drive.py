@@ -106,3 +106,18 @@ def test_filter_a_bench2drive_manifest(tmp_path):
     )
     assert result.exit_code == 0, result.output
     check_manifest(tmp_path / "f.parquet", "--filtered")
+
+
+def test_a_non_finite_label_is_non_finite_and_other_values_keep_nan(tmp_path):
+    folder = write_clip(tmp_path, [(float(i), 0.0, 0.0, 5.0) for i in range(3)])
+    for frame, extra in ((1, {"speed": math.nan}), (2, {"throttle": math.inf})):
+        path = folder / "anno" / f"{frame:05d}.json.gz"
+        anno = {**json.loads(gzip.decompress(path.read_bytes())), **extra}
+        path.write_bytes(gzip.compress(json.dumps(anno).encode(), mtime=0))  # writes NaN / Infinity
+    scan = SCANNER.scan_route(tmp_path, folder)
+    rows = scan.table.to_pylist()
+    assert [r["valid"] for r in rows] == [True, False, True]
+    assert rows[1]["error_kind"] == "non_finite" and rows[1]["error"].endswith("non-finite number in speed")
+    assert rows[2]["throttle"] == math.inf
+    files = [p for p in folder.rglob("*") if p.is_file()]
+    assert scan.info["disk_bytes"] == sum(p.stat().st_size for p in files)

@@ -1,5 +1,8 @@
 import gzip
 import json
+import math
+import os
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, example, given, settings
@@ -8,6 +11,7 @@ from pdm_routes import results, sample_measurements, write_json_gz, write_route
 
 from datacur.scanners.pdm_lite import SCANNER
 from datacur.scanners.pdm_lite_schema import pdm_lite_schema
+from datacur.scanners.walk import disk_path
 
 ROUTE = "Accident/Town12_Rep3_1044_0_route0_11_27_14_03_59"
 KEYS = ["speed", "target_speed", "brake", "route", "pos_global", "steer", "command", "target_point"]
@@ -216,3 +220,108 @@ def test_any_results_file_keeps_the_route_frames(tmp_path, document):
     rows, info = scan(tmp_path)
     assert [r["frame"] for r in rows] == [0, 1] and all(r["valid"] for r in rows)
     assert info["frames"] == 2
+
+
+# --- names that are not UTF-8 (stored escaped, walk.manifest_text) -------------------------------
+
+
+def test_a_stray_file_with_a_non_utf8_name_does_not_lose_the_route(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=3, results=results())
+    clean = SCANNER.fingerprint(folder)
+    for sensor in ("measurements", "rgb"):  # a stray in measurements/ and in a sensor folder
+        with open(os.fsencode(folder / sensor) + b"/stray\xff\xfe.tmp", "wb") as handle:
+            handle.write(b"x")
+    rows, info = scan(tmp_path)
+    assert [r["frame"] for r in rows] == [0, 1, 2] and all(r["valid"] for r in rows)  # strays ignored
+    assert info["undecodable_names"] == 2 and info["error"] is None
+    assert info["fingerprint"] == SCANNER.fingerprint(folder) != clean  # the stray is part of it
+
+
+def test_a_route_folder_with_a_non_utf8_name_keeps_its_frames(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=2, results=results())
+    odd = os.fsencode(tmp_path) + b"/Acc\xe9dent/Town12_Rep3_\xff\\x_route0"  # Latin-1 bytes, a backslash
+    os.makedirs(os.path.dirname(odd))
+    os.rename(folder, odd)
+    route_dir = Path(os.fsdecode(odd))
+    result = SCANNER.scan_route(tmp_path, route_dir)
+    rows, info = result.table.to_pylist(), result.info
+    route = "Acc\\xe9dent/Town12_Rep3_\\xff\\\\x_route0"
+    assert [(r["route"], r["frame"], r["valid"]) for r in rows] == [(route, 0, True), (route, 1, True)]
+    assert rows[0]["scenario"] == "Acc\\xe9dent" and rows[0]["repetition"] == 3
+    assert info["route"] == route and info["undecodable_names"] == 2 and info["error"] is None
+    assert rows[0]["rgb_path"] == f"{route}/rgb/0000.jpg"
+    assert (
+        os.fsencode(disk_path(rows[0]["rgb_path"]))
+        == odd[len(os.fsencode(tmp_path)) + 1 :] + b"/rgb/0000.jpg"
+    )
+    assert (tmp_path / disk_path(rows[1]["measurements_path"])).is_file()
+
+
+# --- non-finite numbers (NaN, Infinity, as json.dump and ujson.dump write them) ------------------
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("speed", math.nan),
+        ("target_speed", math.inf),
+        ("brake", math.nan),
+        ("route", [[1.0, 0.5], [2.0, -math.inf]]),
+    ],
+)
+def test_a_non_finite_label_is_an_invalid_row_naming_the_key(tmp_path, key, value):
+    folder = write_route(tmp_path, ROUTE, frames=3, results=results())
+    write_json_gz(folder / "measurements" / "0001.json.gz", {**sample_measurements(), key: value})
+    rows, info = scan(tmp_path)
+    assert [r["valid"] for r in rows] == [True, False, True]
+    assert rows[1]["error_kind"] == "non_finite"
+    assert rows[1]["error"] == f"measurements/0001.json.gz: non-finite number in {key}"
+    assert info["error_kinds"] == {"non_finite": 1}
+
+
+def test_a_non_finite_value_that_is_not_a_label_is_kept(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=2, results=results())
+    document = {
+        **sample_measurements(),
+        "steer": math.nan,
+        "angle": -math.inf,
+        "target_point": [math.inf, 1.0],
+    }
+    raw = json.dumps(document).encode()
+    assert b"NaN" in raw and b"-Infinity" in raw  # what Python's json.dump (and ujson.dump) write
+    write_json_gz(folder / "measurements" / "0000.json.gz", document)
+    rows, _ = scan(tmp_path)
+    assert rows[0]["valid"] and rows[0]["error"] is None
+    assert math.isnan(rows[0]["steer"]) and rows[0]["angle"] == -math.inf
+    assert rows[0]["target_point"] == [math.inf, 1.0]
+    assert rows[0]["speed"] == sample_measurements()["speed"]
+    assert rows[0]["checkpoints"] == sample_measurements()["route"]
+
+
+def test_nan_in_results_is_read(tmp_path):
+    write_route(tmp_path, ROUTE, frames=1, results={**results(), "scores": {"score_composed": math.nan}})
+    rows, info = scan(tmp_path)
+    assert info["has_results"] and info["status"] == "Perfect" and math.isnan(rows[0]["route_score"])
+
+
+def test_nan_in_otherwise_broken_json_is_still_bad_json(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=1, results=results())
+    (folder / "measurements" / "0000.json.gz").write_bytes(gzip.compress(b'{"speed": NaN, ', mtime=0))
+    rows, _ = scan(tmp_path)
+    assert rows[0]["error_kind"] == "bad_json"
+
+
+# --- disk footprint ------------------------------------------------------------------------------
+
+
+def test_disk_bytes_counts_every_frame_file_and_the_results(tmp_path):
+    folder = write_route(tmp_path, ROUTE, frames=3, results=results())
+    (folder / "rgb" / "0001.jpg").write_bytes(b"x" * 1000)  # sizes differ per file
+    (folder / "lidar" / "0005.laz").write_bytes(b"y" * 77)  # a frame seen in lidar only
+    (folder / "rgb" / "notes.txt").write_bytes(b"z" * 5000)  # not a frame file: not counted
+    (folder / "measurements" / "0002.json.gz").write_bytes(b"")  # a broken frame file still counts
+    _, info = scan(tmp_path)
+    expected = sum(
+        path.stat().st_size for path in folder.rglob("*") if path.is_file() and path.name != "notes.txt"
+    )
+    assert info["disk_bytes"] == expected

@@ -5,7 +5,15 @@ import os
 from hypothesis import given
 from hypothesis import strategies as st
 
-from datacur.scanners.walk import find_folders, frames_by_folder, frames_from_names
+from datacur.scanners.walk import (
+    disk_path,
+    file_bytes,
+    find_folders,
+    frames_by_folder,
+    frames_from_names,
+    manifest_text,
+    undecodable_names,
+)
 
 SUFFIXES = {"measurements": ".json.gz", "rgb": ".jpg", "lidar": ".laz"}
 
@@ -54,3 +62,34 @@ def test_find_folders_skips_hidden_folders(tmp_path):
     (tmp_path / ".cache" / "route").mkdir(parents=True)
     found = find_folders(tmp_path, lambda path, names: path.endswith("route"))
     assert [os.path.relpath(p, tmp_path) for p in found] == [os.path.join("a", "route")]
+
+
+names_on_disk = st.binary(min_size=1, max_size=40).filter(lambda b: b"/" not in b and b"\0" not in b)
+
+
+@given(name=names_on_disk)
+def test_manifest_text_is_utf8_and_disk_path_gives_the_bytes_back(name):
+    text = manifest_text(os.fsdecode(name))
+    text.encode("utf-8")  # valid UTF-8: Parquet can store it
+    assert os.fsencode(disk_path(text)) == name
+
+
+@given(name=st.text(st.characters(exclude_categories=("Cs",), exclude_characters="\\"), min_size=1))
+def test_utf8_names_without_a_backslash_are_unchanged(name):
+    assert manifest_text(name) == name == disk_path(name)
+
+
+def test_the_escaping():
+    assert manifest_text(os.fsdecode(b"Town01_\xff\xfe")) == "Town01_\\xff\\xfe"
+    assert manifest_text("a\\xff") == "a\\\\xff"  # a real backslash: not confused with a byte
+    assert disk_path("a\\\\xff") == "a\\xff" and disk_path("a\\xff") == os.fsdecode(b"a\xff")
+    assert manifest_text("Caf\u00e9") == "Caf\u00e9"  # valid UTF-8 is kept as it is
+    assert undecodable_names(["0001.jpg", os.fsdecode(b"x\xff"), "Caf\u00e9"]) == 1
+
+
+def test_file_bytes_sums_the_sizes_and_skips_missing_files(tmp_path):
+    (tmp_path / "a").write_bytes(b"x" * 10)
+    (tmp_path / "b").write_bytes(b"x" * 5)
+    assert file_bytes(str(tmp_path), ["a", "b"]) == 15
+    assert file_bytes(str(tmp_path), ["a", "gone", "b"]) == 15
+    assert file_bytes(str(tmp_path / "no-folder"), ["a"]) == 0

@@ -68,6 +68,13 @@ def index_command(
     if quiet:
         return
     click.echo(describe(summary))
+    if summary.undecodable_names:  # once, after the summary
+        click.echo(
+            f"warning: {summary.undecodable_names:,} names in {summary.undecodable_routes:,} routes are "
+            "not valid UTF-8 (route folders, files in sensor folders); the manifest writes such bytes "
+            "as \\xHH, datacur.disk_path(path) gives the path on disk (docs/manifest.md)",
+            err=True,
+        )
 
 
 def describe(summary: IndexSummary) -> str:
@@ -84,10 +91,3 @@ def describe(summary: IndexSummary) -> str:
         f"{summary.empty_routes:,} routes without frames, {summary.route_errors:,} with route errors; "
         f"{summary.seconds:.1f} s -> {summary.output}"
     )
-    if summary.undecodable_names:
-        click.echo(
-            f"warning: {summary.undecodable_names} names in {summary.undecodable_routes} routes are not "
-            "valid UTF-8 (route folders, files in sensor folders); the manifest writes such bytes as "
-            "\\xHH, datacur.disk_path(path) gives the path on disk (docs/manifest.md)",
-            err=True,
-        )

@@ -22,7 +22,15 @@ import pyarrow as pa
 from datacur.scanners import RouteScan
 from datacur.scanners.columns import build_table, frame_counts
 from datacur.scanners.reading import FrameFileError, read_gzip_json
-from datacur.scanners.walk import find_folders, list_frames
+from datacur.scanners.walk import (
+    file_bytes,
+    find_folders,
+    frames_from_names,
+    list_frames,
+    list_names,
+    manifest_text,
+    undecodable_names,
+)
 from datacur.schema import POINTS, base_fields
 
 CLIP_NAME = re.compile(
@@ -141,7 +149,7 @@ class Bench2DriveScanner:
         digest = hashlib.blake2b(digest_size=16)
         for folder, suffix, _ in SENSOR_FOLDERS:
             names = sorted(list_frames(os.path.join(route_dir, folder), suffix).values())
-            digest.update(f"{folder}:{','.join(names)}\n".encode())
+            digest.update(f"{folder}:{','.join(names)}\n".encode())  # frame names: ASCII
             if folder == "anno":
                 for name in names:
                     stat = os.stat(os.path.join(route_dir, folder, name))
@@ -149,12 +157,11 @@ class Bench2DriveScanner:
         return digest.hexdigest()
 
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
-        route = Path(route_dir).relative_to(root).as_posix()
+        relative = Path(route_dir).relative_to(root)
+        route = manifest_text(relative.as_posix())  # names that are not UTF-8 escaped (walk.py)
         match = CLIP_NAME.match(Path(route_dir).name)
-        sensors = {
-            folder: list_frames(os.path.join(route_dir, folder), suffix)
-            for folder, suffix, _ in SENSOR_FOLDERS
-        }
+        listing = {folder: list_names(os.path.join(route_dir, folder)) for folder, _, _ in SENSOR_FOLDERS}
+        sensors = {folder: frames_from_names(listing[folder], suffix) for folder, suffix, _ in SENSOR_FOLDERS}
         frames = sorted(set().union(*sensors.values()))
         parsed, errors = [], []
         for frame in frames:
@@ -172,13 +179,14 @@ class Bench2DriveScanner:
                 continue
             bad = not isinstance(anno, dict) or [key for key in LABEL_KEYS if not _finite(anno.get(key))]
             if bad:
+                non_finite = isinstance(anno, dict) and all(isinstance(anno.get(k), float) for k in bad)
                 what = (
                     "not a JSON object"
                     if not isinstance(anno, dict)
-                    else f"missing or non-numeric {', '.join(bad)}"
+                    else f"{'non-finite number in' if non_finite else 'missing or non-numeric'} {', '.join(bad)}"
                 )
                 parsed.append({})
-                errors.append(("bad_fields", f"anno/{name}: {what}"))
+                errors.append(("non_finite" if non_finite else "bad_fields", f"anno/{name}: {what}"))
             else:
                 parsed.append(anno)
                 errors.append(None)
@@ -194,9 +202,9 @@ class Bench2DriveScanner:
             if column
         }
         route_values = {
-            "root": str(root),
+            "root": manifest_text(str(root)),
             "route": route,
-            "scenario": match.group("scenario") if match else Path(route).parent.name or None,
+            "scenario": manifest_text(match.group("scenario") if match else relative.parent.name) or None,
             "town": match.group("town") if match else None,
             "route_id": int(match.group("route_id")) if match else None,
             "weather_id": int(match.group("weather")) if match else None,
@@ -207,6 +215,12 @@ class Bench2DriveScanner:
             "status": None,
             **frame_counts(errors),
             "error": None if frames else "no frames found",
+            "disk_bytes": sum(
+                file_bytes(os.path.join(route_dir, folder), sensors[folder].values())
+                for folder, _, _ in SENSOR_FOLDERS
+            ),
+            "undecodable_names": undecodable_names(list(relative.parts))
+            + sum(undecodable_names(names) for names in listing.values()),
         }
         return RouteScan(table, info)
 

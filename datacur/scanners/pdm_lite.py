@@ -7,6 +7,7 @@ one (`<Town>_Rep<r>_...`, possibly `FAILED_`-prefixed), found at any depth below
 from __future__ import annotations
 
 import hashlib
+import math
 import operator
 import os
 import re
@@ -25,12 +26,23 @@ from datacur.scanners.pdm_lite_schema import (
     pdm_lite_schema,
 )
 from datacur.scanners.reading import FrameFileError, decode_gzip_json, read_file, read_gzip_json
-from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_by_folder, frames_from_names, list_names
+from datacur.scanners.walk import (
+    DETECT_DEPTH,
+    file_bytes,
+    find_folders,
+    frames_by_folder,
+    frames_from_names,
+    list_names,
+    manifest_text,
+    undecodable_names,
+)
 
 #: The measurement keys the manifest keeps. msgspec decodes only these and skips the rest
 #: (route_original, ego_matrix, ...) without building Python objects for them. The label keys are
 #: typed, so a frame whose labels have the wrong type fails to decode (kind bad_fields, with the
 #: key named); the other keys take any JSON value (a value of the wrong type becomes null later).
+#: The label keys are also the ones that must be finite numbers (kind non_finite otherwise); a NaN
+#: or infinity in another key is kept as it is (docs/manifest.md).
 LABEL_TYPES = {
     "speed": float | None,
     "target_speed": float | None,
@@ -90,6 +102,27 @@ def _integer(value) -> int | None:
     return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
 
 
+def _non_finite(value) -> bool:
+    """A NaN or infinite float, or a list of points ([x, y] lists) holding one."""
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, list):
+        return any(
+            isinstance(c, float) and not math.isfinite(c) for p in value if isinstance(p, list) for c in p
+        )
+    return False
+
+
+def _finite_labels(document) -> Any:
+    """`decode_json`'s hook for a measurements document holding NaN or Infinity (parsed by Python's
+    json): FrameFileError non_finite naming the label keys that are not finite, else the struct."""
+    if isinstance(document, dict):
+        bad = [key for key in LABEL_KEYS if _non_finite(document.get(key))]
+        if bad:
+            raise FrameFileError("non_finite", f"non-finite number in {', '.join(bad)}")
+    return msgspec.convert(document, Measurements)
+
+
 def _label_problem(measurements) -> str | None:
     """Why decoded measurements cannot give labels (a label key is absent or null), or None."""
     missing = [key for key in LABEL_KEYS if getattr(measurements, key) is None]
@@ -131,7 +164,7 @@ class PdmLiteScanner:
             )
         stats[file_name] = (size, mtime)
         try:
-            measurements = decode_gzip_json(raw, DECODE_MEASUREMENTS)
+            measurements = decode_gzip_json(raw, DECODE_MEASUREMENTS, _finite_labels)
         except FrameFileError as error:
             return NO_MEASUREMENTS, (error.kind, f"measurements/{file_name}: {error}")
         problem = _label_problem(measurements)
@@ -140,10 +173,10 @@ class PdmLiteScanner:
         return measurements, None
 
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
-        route = Path(route_dir).relative_to(root).as_posix()
+        relative = Path(route_dir).relative_to(root)
+        route = manifest_text(relative.as_posix())  # names that are not UTF-8 escaped (walk.py)
         name = Path(route_dir).name
-        parent = Path(route).parent
-        scenario = parent.name if parent.name else None
+        scenario = manifest_text(relative.parent.name) if relative.parent.name else None
         match = ROUTE_NAME.match(name)
         town = match.group("town") if match else None
         repetition = int(match.group("repetition")) if match else None
@@ -170,10 +203,11 @@ class PdmLiteScanner:
             errors.append(problem)
         # From the stats taken as the files were read: a file changed meanwhile is read again next time.
         fingerprint = _fingerprint(listing, dict(sorted(stats.items())), results_stat)
+        disk_bytes = _disk_bytes(route_dir, sensors, stats, results_stat)
 
         checkpoints = points_array([m.route for m in parsed], validated=True)
         route_values = {
-            "root": str(root),
+            "root": manifest_text(str(root)),
             "route": route,
             "scenario": scenario,
             "town": town,
@@ -205,7 +239,7 @@ class PdmLiteScanner:
             route_error = "empty route folder" if not os.listdir(route_dir) else "no frames found"
         info = {
             "route": route,
-            "root": str(root),
+            "root": manifest_text(str(root)),
             "scenario": scenario,
             "town": town,
             "repetition": repetition,
@@ -219,6 +253,9 @@ class PdmLiteScanner:
             **frame_counts(errors),
             "error": route_error,
             "fingerprint": fingerprint,
+            "disk_bytes": disk_bytes,
+            "undecodable_names": undecodable_names(list(relative.parts))
+            + sum(undecodable_names(names) for names in listing.values()),
         }
         return RouteScan(table, info)
 
@@ -240,6 +277,21 @@ def _listing(route_dir) -> dict[str, list[str]]:
     return {folder: sorted(list_names(f"{route_dir}/{folder}")) for folder, _, _ in SENSOR_FOLDERS}
 
 
+def _disk_bytes(
+    route_dir, sensors: dict[str, dict[int, str]], stats: dict[str, tuple | None], results: tuple | None
+) -> int:
+    """Bytes of the route's frame files (every file a `*_path` column names) and its results.json.gz.
+
+    Measurements sizes come from the fstat taken as each file was read; the other frame files are
+    stat-ed (`file_bytes`).
+    """
+    total = sum(stat[0] for stat in stats.values() if stat is not None) + (results[0] if results else 0)
+    for folder, names in sensors.items():
+        if folder != "measurements":
+            total += file_bytes(f"{route_dir}/{folder}", names.values())
+    return total
+
+
 def _stat(path: str) -> tuple[int, int] | None:
     try:
         stat = os.stat(path)
@@ -255,7 +307,8 @@ def _fingerprint(listing: dict[str, list[str]], stats: dict[str, tuple | None], 
     """
     digest = hashlib.blake2b(digest_size=16)
     for folder, names in listing.items():
-        digest.update(f"{folder}:{','.join(names)}\n".encode())
+        # surrogateescape: a stray name that is not UTF-8 is hashed as its bytes (UTF-8 names as before)
+        digest.update(f"{folder}:{','.join(names)}\n".encode("utf-8", "surrogateescape"))
     for name, stat in [*stats.items(), (RESULTS, results)]:
         digest.update(f"{name}:{stat}\n".encode())
     return digest.hexdigest()

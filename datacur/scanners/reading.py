@@ -3,10 +3,17 @@
 The hot path of `datacur index`: one call per frame. It uses os.open/os.read (about 3x cheaper
 than open() for a 1 KB file), ISA-L's gzip inflate (faster than zlib), and hands back the file's
 size and mtime from fstat so that scanners can fingerprint a route without stat-ing it again.
+
+Non-finite numbers: PDM-Lite writes measurements with `ujson.dump`, which (like Python's
+`json.dump`) writes a NaN or infinite float as `NaN`, `Infinity` or `-Infinity`. Those are not JSON
+and the fast decoders (orjson, msgspec) reject them, so a document they reject is parsed again with
+Python's `json` (which reads them) when it contains one of those words; normal files never take
+that path.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import zlib
 from collections.abc import Callable
@@ -16,6 +23,8 @@ import orjson
 from isal import isal_zlib
 
 GZIP_MAGIC = b"\x1f\x8b"
+#: Words Python's json.dump and ujson.dump write for non-finite floats (`-Infinity` contains `Infinity`).
+NON_FINITE_WORDS = (b"NaN", b"Infinity")
 
 
 class FrameFileError(Exception):
@@ -63,7 +72,11 @@ def gunzip(raw: bytes) -> bytes:
     return data
 
 
-def read_gzip_json(path: str | os.PathLike, decode: Callable[[bytes], object] = orjson.loads):
+def read_gzip_json(
+    path: str | os.PathLike,
+    decode: Callable[[bytes], object] = orjson.loads,
+    non_finite: Callable[[object], object] | None = None,
+):
     """Parse a .json.gz file; FrameFileError(kind) if it is missing, unreadable, empty, not gzip,
     truncated or bad JSON (see decode_gzip_json)."""
     try:
@@ -72,19 +85,55 @@ def read_gzip_json(path: str | os.PathLike, decode: Callable[[bytes], object] = 
         raise FrameFileError("missing_file", "file not found") from None
     except OSError as error:
         raise FrameFileError("unreadable", f"cannot read: {error.strerror or error}") from None
-    return decode_gzip_json(raw, decode)
+    return decode_gzip_json(raw, decode, non_finite)
 
 
-def decode_gzip_json(raw: bytes, decode: Callable[[bytes], object] = orjson.loads):
+def decode_gzip_json(
+    raw: bytes,
+    decode: Callable[[bytes], object] = orjson.loads,
+    non_finite: Callable[[object], object] | None = None,
+):
     """Decompress and parse the bytes of a .json.gz file; FrameFileError(kind) if they are broken.
 
     `decode` may be a msgspec typed decoder: its ValidationError (valid JSON of the wrong shape)
-    becomes kind `bad_fields`.
+    becomes kind `bad_fields`. `NaN` / `Infinity` / `-Infinity` are read as floats (decode_json).
     """
-    data = gunzip(raw)
+    return decode_json(gunzip(raw), decode, non_finite)
+
+
+def decode_json(
+    data: bytes,
+    decode: Callable[[bytes], object] = orjson.loads,
+    non_finite: Callable[[object], object] | None = None,
+):
+    """Parse JSON `data` with `decode`, also when it holds `NaN`, `Infinity` or `-Infinity`.
+
+    A document that `decode` rejects and that contains one of those words is parsed again with
+    Python's json, which reads them as floats. That document is then handed to `non_finite`,
+    which returns the result (it may check values and raise FrameFileError, e.g. kind
+    `non_finite`); without it, the document is returned as it is, or, when `decode` is the
+    `decode` method of a `msgspec.json.Decoder`, converted to that decoder's type. A
+    msgspec.ValidationError from either is kind `bad_fields`. Normal documents are parsed once, by
+    `decode`. FrameFileError bad_json if the data is not JSON either way.
+    """
     try:
         return decode(data)
     except msgspec.ValidationError as error:
         raise FrameFileError("bad_fields", f"unexpected JSON ({error})") from None
     except (orjson.JSONDecodeError, msgspec.DecodeError) as error:
-        raise FrameFileError("bad_json", f"bad JSON ({error})") from None
+        if not any(word in data for word in NON_FINITE_WORDS):
+            raise FrameFileError("bad_json", f"bad JSON ({error})") from None
+        first_error = error
+    try:
+        document = json.loads(data)
+    except (ValueError, RecursionError):  # UnicodeDecodeError is a ValueError
+        raise FrameFileError("bad_json", f"bad JSON ({first_error})") from None
+    decoder = getattr(decode, "__self__", None)
+    try:
+        if non_finite is not None:
+            return non_finite(document)
+        if isinstance(decoder, msgspec.json.Decoder):
+            return msgspec.convert(document, decoder.type)
+    except msgspec.ValidationError as error:
+        raise FrameFileError("bad_fields", f"unexpected JSON ({error})") from None
+    return document

@@ -1,4 +1,5 @@
-"""Finding route folders by their contents, at any depth, ignoring stray files and hidden folders."""
+"""Finding route folders by their contents, at any depth, ignoring stray files and hidden folders;
+and how file-system names are written in a manifest (`manifest_text`, `disk_path`)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,14 @@ import itertools
 import operator
 import os
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from functools import cache
 from pathlib import Path
+
+#: A byte of a file name that is not UTF-8, as Python's os functions give it (surrogateescape).
+_UNDECODABLE = re.compile("[\udc80-\udcff]")
+#: In manifest text: a doubled backslash, or `\\xHH` for an undecodable byte (0x80-0xff).
+_ESCAPE = re.compile(r"\\(?:\\|x[89a-f][0-9a-f])")
 
 #: How deep detection looks for a route folder (<root>/<set>/<scenario>/<route> is depth 3).
 DETECT_DEPTH = 4
@@ -48,6 +54,33 @@ def find_folders(
             elif max_depth is None or depth < max_depth:
                 pending.append((path, depth + 1))
     return sorted(found, key=lambda p: Path(p).parts)
+
+
+def file_bytes(folder: str, names: Iterable[str]) -> int:
+    """The sum of the sizes (st_size, following symlinks) of the files `names` in `folder`.
+
+    One stat per file, relative to the open folder (the cheapest stat from Python, ~1-3 us); a
+    file gone meanwhile, or a folder that cannot be opened, counts 0.
+    """
+    names = list(names)
+    try:
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return 0
+    try:
+        try:
+            return sum(os.stat(name, dir_fd=fd).st_size for name in names)
+        except OSError:  # rare: a file went away; count the others
+            return sum(_size_or_zero(name, fd) for name in names)
+    finally:
+        os.close(fd)
+
+
+def _size_or_zero(name: str, fd: int) -> int:
+    try:
+        return os.stat(name, dir_fd=fd).st_size
+    except OSError:
+        return 0
 
 
 def list_frames(folder: str, suffix: str) -> dict[int, str]:
@@ -98,3 +131,40 @@ def frames_by_folder(listing: dict[str, list[str]], suffixes: dict[str, str]) ->
         if reference is None and len(found) == len(names):
             reference = list(found), [name[: len(name) - len(suffix)] for name in found.values()]
     return result
+
+
+# --- names in the manifest ----------------------------------------------------------------------
+
+
+def manifest_text(name: str) -> str:
+    """How a file-system path or name is written in a manifest: valid UTF-8, and reversible.
+
+    Python's os functions give a name that is not valid UTF-8 with each undecodable byte as a lone
+    surrogate (PEP 383 `surrogateescape`), which Parquet cannot store. In the manifest such a byte
+    is written `\\xHH` (two lowercase hex digits, 80-ff) and, so that this stays unambiguous, a
+    backslash in a name is written `\\\\`. Every other character is kept: a UTF-8 name without a
+    backslash (nearly all of them) is unchanged. `disk_path` maps the text back.
+    """
+    if name.isascii() and "\\" not in name:  # the common case, one C-level scan
+        return name
+    if "\\" not in name and _UNDECODABLE.search(name) is None:
+        return name
+    return _UNDECODABLE.sub(lambda m: f"\\x{ord(m.group()) - 0xDC00:02x}", name.replace("\\", "\\\\"))
+
+
+def disk_path(text: str) -> str:
+    """The file-system path (a str for `open`, `os` and `pathlib`) of a path written by `manifest_text`.
+
+    The inverse of `manifest_text`: `\\xHH` becomes the byte 0xHH (as a surrogateescape character,
+    so `os.fsencode(disk_path(text))` gives the bytes on disk) and `\\\\` a backslash.
+    """
+    if "\\" not in text:
+        return text
+    return _ESCAPE.sub(lambda m: "\\" if m.group() == "\\\\" else chr(0xDC00 + int(m.group()[2:], 16)), text)
+
+
+def undecodable_names(names: list[str]) -> int:
+    """How many of `names` (from `os.listdir`) are not valid UTF-8 on disk."""
+    if "".join(names).isascii():
+        return 0
+    return sum(_UNDECODABLE.search(name) is not None for name in names)

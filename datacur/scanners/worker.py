@@ -12,6 +12,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from datacur.scanners import Scanner
+from datacur.scanners.walk import manifest_text, undecodable_names
 
 
 def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | None, dict]:
@@ -32,8 +33,14 @@ def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | 
         if "fingerprint" not in scan.info:
             scan.info["fingerprint"] = fingerprint or scanner.fingerprint(Path(route_dir))
     except Exception as error:  # a route that cannot be read at all is recorded, never fatal
-        route = Path(route_dir).relative_to(root).as_posix()
-        info = {"route": route, "root": root, "frames": 0, "error": f"route could not be read: {error}"}
+        relative = Path(route_dir).relative_to(root)
+        info = {
+            "route": manifest_text(relative.as_posix()),
+            "root": manifest_text(root),
+            "frames": 0,
+            "error": manifest_text(f"route could not be read: {error}"),
+            "undecodable_names": undecodable_names(list(relative.parts)),
+        }
         return "failed", None, info
     finally:
         gc.enable()
