@@ -50,7 +50,12 @@ if TYPE_CHECKING:  # the real signatures for type checkers; at run time `__getat
     from datacur.metrics import compute_metrics as compute_metrics
     from datacur.report import write_report as write_report
     from datacur.scanners.walk import disk_path as disk_path  # datacur.manifest re-exports it
+    from datacur.splits import overlap_manifests as overlap_manifests
+    from datacur.splits import split_manifest_file as split_manifest_file
     from datacur.synth import synthesize as synthesize
+    from datacur.training import DistributedWeightedSampler as DistributedWeightedSampler
+    from datacur.training import ManifestDataset as ManifestDataset
+    from datacur.training import manifest_weights as manifest_weights
     from datacur.weighting import compute_weights as compute_weights
 
 
