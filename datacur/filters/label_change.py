@@ -13,7 +13,11 @@ never label changes and never kept. See docs/filters.md.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 import polars as pl
 import pyarrow as pa
 
@@ -22,13 +26,47 @@ from datacur.filters.base import Filter, FilterResult, Param
 from datacur.filters.hashing import retention_mask
 from datacur.manifest import require_columns
 
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
 
-def label_columns(brake_as_zero: bool = True) -> list[str]:
+#: The filter's parameters; their defaults are the paper's numbers, declared only here (the
+#: `datacur filter` options and the report read them from this filter).
+PARAMS = (
+    Param(
+        "speed_threshold", "float", 0.1, "m/s; a larger target-speed change is a label change", minimum=0.0
+    ),
+    Param("angle_threshold", "float", 0.5, "degrees; a larger checkpoint-angle change is one", minimum=0.0),
+    Param("checkpoints", "int", 10, "path checkpoints compared (TF++ trains on 10)", minimum=1),
+    Param("brake_as_zero", "bool", True, "the speed label is 0 while braking (a brake flip is a change)"),
+    Param(
+        "keep_random",
+        "float",
+        0.14,
+        "probability of keeping a frame that is not a label change",
+        minimum=0.0,
+        maximum=1.0,
+    ),
+)
+#: Each parameter's default, by name.
+DEFAULTS: dict[str, Any] = {param.name: param.default for param in PARAMS}
+#: The parameters of the label-change test itself (keep_random then decides among the other frames).
+TEST_PARAMETERS = ("speed_threshold", "angle_threshold", "checkpoints", "brake_as_zero")
+
+
+def label_test_parameters(given: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The label-change test's parameters: the non-null ones of `given` (e.g. a lineage step's
+    recorded filter params) over the defaults."""
+    given = given or {}
+    return {name: DEFAULTS[name] if given.get(name) is None else given[name] for name in TEST_PARAMETERS}
+
+
+def label_columns(brake_as_zero: bool = DEFAULTS["brake_as_zero"]) -> list[str]:
     """Columns the label-change test reads."""
     return ["route", "frame", "valid", "target_speed", *(["brake"] if brake_as_zero else []), "checkpoints"]
 
 
-def predecessors(frame: pl.DataFrame) -> np.ndarray:
+def predecessors(frame: pl.DataFrame) -> IntArray:
     """Row position of frame t-1 of the same route for every row; -1 where there is none.
 
     ManifestError on duplicate (route, frame) rows, for which "previous frame" is ambiguous.
@@ -55,7 +93,7 @@ def predecessors(frame: pl.DataFrame) -> np.ndarray:
     return result
 
 
-def _row_steps(frame: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+def _row_steps(frame: pl.DataFrame) -> tuple[BoolArray, IntArray]:
     """Per row, compared with the row before it: same route? and the frame number's step (-1 for
     the first row)."""
     number = pl.col("frame").cast(pl.Int64)
@@ -66,23 +104,30 @@ def _row_steps(frame: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     return steps["same_route"].to_numpy(), steps["step"].to_numpy()
 
 
-def effective_speed(frame: pl.DataFrame, brake_as_zero: bool = True) -> np.ndarray:
-    """The speed label as float64: 0.0 when braking (if `brake_as_zero`), else target_speed; NaN if unknown."""
+def effective_speed_expr(brake_as_zero: bool = DEFAULTS["brake_as_zero"]) -> pl.Expr:
+    """The speed label as a Float64 expression: 0.0 when braking (if `brake_as_zero`), else
+    target_speed; null if unknown (a null target speed, or a null brake when `brake_as_zero`)."""
     speed = pl.col("target_speed").cast(pl.Float64)
     if brake_as_zero:
         brake = pl.col("brake")
         speed = pl.when(brake.is_null()).then(None).when(brake).then(pl.lit(0.0)).otherwise(speed)
-    return frame.select(speed.alias("speed")).to_series().to_numpy().astype(np.float64, copy=False)
+    return speed.alias("effective_speed")
 
 
-def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = 10) -> np.ndarray:
+def effective_speed(frame: pl.DataFrame, brake_as_zero: bool = DEFAULTS["brake_as_zero"]) -> FloatArray:
+    """The speed label as float64 per row (effective_speed_expr); NaN if unknown."""
+    speed = frame.select(effective_speed_expr(brake_as_zero)).to_series()
+    return speed.to_numpy().astype(np.float64, copy=False)
+
+
+def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoints"]) -> FloatArray:
     """(rows, checkpoints) float64 degrees(atan2(y, x)) of the first points, padded with the last
     point; NaN for a row without points (or for a null point or coordinate)."""
     x, y = checkpoint_xy(frame["checkpoints"], checkpoints)
     return np.degrees(np.arctan2(y, x))
 
 
-def checkpoint_xy(column: pl.Series, checkpoints: int) -> tuple[np.ndarray, np.ndarray]:
+def checkpoint_xy(column: pl.Series, checkpoints: int) -> tuple[FloatArray, FloatArray]:
     """(rows, checkpoints) x and y of the first points of each list, padded with its last point.
 
     Works on the Arrow buffers (offsets and the flat coordinates) to gather all rows at once.
@@ -123,17 +168,17 @@ def checkpoint_xy(column: pl.Series, checkpoints: int) -> tuple[np.ndarray, np.n
     return x, y
 
 
-def wrap180(degrees: np.ndarray) -> np.ndarray:
+def wrap180(degrees: FloatArray) -> FloatArray:
     """Map angle differences in [-540, 540) into [-180, 180), exactly (one add or subtract of 360)."""
     return np.where(degrees >= 180.0, degrees - 360.0, np.where(degrees < -180.0, degrees + 360.0, degrees))
 
 
 def label_change_mask(
     frame: pl.DataFrame,
-    speed_threshold: float = 0.1,
-    angle_threshold: float = 0.5,
-    checkpoints: int = 10,
-    brake_as_zero: bool = True,
+    speed_threshold: float = DEFAULTS["speed_threshold"],
+    angle_threshold: float = DEFAULTS["angle_threshold"],
+    checkpoints: int = DEFAULTS["checkpoints"],
+    brake_as_zero: bool = DEFAULTS["brake_as_zero"],
 ) -> pl.Series:
     """Bool per row, aligned with `frame` whatever its order: is the frame a label change?"""
     require_columns(frame.columns, label_columns(brake_as_zero), "the label-change filter")
@@ -144,10 +189,10 @@ def label_change_mask(
 
 def _label_change(
     frame: pl.DataFrame, speed_threshold: float, angle_threshold: float, checkpoints: int, brake_as_zero: bool
-) -> np.ndarray:
+) -> BoolArray:
     if frame.height == 0:
         return np.zeros(0, dtype=bool)
-    valid = frame["valid"].fill_null(False).to_numpy().astype(bool)
+    valid: BoolArray = frame["valid"].fill_null(False).to_numpy().astype(np.bool_)
     previous = predecessors(frame)
     has_previous = previous >= 0
     has_previous[has_previous] = valid[previous[has_previous]]
@@ -159,10 +204,11 @@ def _label_change(
     angles = checkpoint_angles(frame, checkpoints)
     turn = np.abs(wrap180(angles - angles[before])).max(axis=1)
     angle_change = ~(turn <= angle_threshold)
-    return valid & (~has_previous | speed_change | angle_change)
+    change: BoolArray = valid & (~has_previous | speed_change | angle_change)
+    return change
 
 
-def _apply(frame: pl.DataFrame, params: dict, seed: int) -> FilterResult:
+def _apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResult:
     change = _label_change(
         frame,
         params["speed_threshold"],
@@ -187,28 +233,7 @@ FILTER = Filter(
     name="label-change",
     description="The paper's heuristic: keep label changes, and keep_random of the other frames.",
     apply=_apply,
-    params=(
-        Param(
-            "speed_threshold",
-            "float",
-            0.1,
-            "m/s; a larger target-speed change is a label change",
-            minimum=0.0,
-        ),
-        Param(
-            "angle_threshold", "float", 0.5, "degrees; a larger checkpoint-angle change is one", minimum=0.0
-        ),
-        Param("checkpoints", "int", 10, "path checkpoints compared (TF++ trains on 10)", minimum=1),
-        Param("brake_as_zero", "bool", True, "the speed label is 0 while braking (a brake flip is a change)"),
-        Param(
-            "keep_random",
-            "float",
-            0.14,
-            "probability of keeping a frame that is not a label change",
-            minimum=0.0,
-            maximum=1.0,
-        ),
-    ),
+    params=PARAMS,
     columns=lambda params: label_columns(params["brake_as_zero"]),
     subsampling=True,
 )

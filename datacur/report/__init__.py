@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 
 from datacur import __version__
 from datacur.atomic import check_output_file, write_bytes_atomically
-from datacur.filters.label_change import label_change_mask, label_columns
+from datacur.filters import label_change as label_change_filter
 from datacur.manifest import read_manifest, read_metadata, require_columns, require_rows
 from datacur.report import aggregate, changes, filter_sections, sections
 from datacur.report.context import Context
@@ -49,14 +49,6 @@ OPTIONAL = (
     "drop_reason",
     "drop_rule",
 )
-
-#: Parameters of the label-change test, with the filter's defaults.
-LABEL_CHANGE_DEFAULTS = {
-    "speed_threshold": 0.1,
-    "angle_threshold": 0.5,
-    "checkpoints": 10,
-    "brake_as_zero": True,
-}
 
 Progress = Callable[[str], None]
 
@@ -96,14 +88,14 @@ def load(path: str | os.PathLike) -> tuple[pl.DataFrame, dict]:
 
 
 def label_change_parameters(metadata: dict | None) -> dict:
-    """The label-change parameters of the last filter step in `metadata`'s lineage, else the defaults."""
-    parameters = dict(LABEL_CHANGE_DEFAULTS)
+    """The label-change test's parameters of the last filter step in `metadata`'s lineage, else the
+    filter's defaults (datacur.filters.label_change.label_test_parameters)."""
+    given: dict = {}
     step = changes.filter_step(metadata) or {}
     for entry in (step.get("parameters") or {}).get("filters") or []:
-        if isinstance(entry, dict) and entry.get("name") == "label-change":
-            given = entry.get("params") or {}
-            parameters.update({k: given[k] for k in LABEL_CHANGE_DEFAULTS if given.get(k) is not None})
-    return parameters
+        if isinstance(entry, dict) and entry.get("name") == label_change_filter.FILTER.name:
+            given |= {k: v for k, v in (entry.get("params") or {}).items() if v is not None}
+    return label_change_filter.label_test_parameters(given)
 
 
 def _label_changes(frame: pl.DataFrame, parameters: dict) -> tuple[pl.Series | None, str]:
@@ -114,15 +106,19 @@ def _label_changes(frame: pl.DataFrame, parameters: dict) -> tuple[pl.Series | N
             "This manifest holds only kept frames, so the label-change test cannot be re-run on it; "
             "a frame counts as a label change when the filter recorded keep_reason = label_change."
         )
-    if any(column not in frame.columns for column in label_columns(parameters["brake_as_zero"])):
+    if any(
+        column not in frame.columns
+        for column in label_change_filter.label_columns(parameters["brake_as_zero"])
+    ):
         return None, "The label-change test needs the checkpoints column."
-    mask = label_change_mask(frame, **parameters)
+    mask = label_change_filter.label_change_mask(frame, **parameters)
     return mask, (
         f"A frame is a label change when its effective target speed (0 while braking) changes by more than "
         f"{parameters['speed_threshold']} m/s, or the angle to any of its first {parameters['checkpoints']} path "
         f"checkpoints by more than {parameters['angle_threshold']}°, against the previous frame (the paper's "
         "heuristic, as datacur filter applies it). The paper's recipe keeps every label change that passes "
-        "its other filters, and a random share of the other frames (keep_random, 14% by default)."
+        f"its other filters, and a random share of the other frames (keep_random, "
+        f"{label_change_filter.DEFAULTS['keep_random']:.0%} by default)."
     )
 
 
@@ -140,7 +136,8 @@ def build_context(
     say("routes")
     routes = aggregate.route_table(frame, metadata)
     say("label-change test")
-    label_change, note = _label_changes(frame, label_change_parameters(other_metadata or metadata))
+    parameters = label_change_parameters(other_metadata or metadata)
+    label_change, note = _label_changes(frame, parameters)
     kept = changes.kept_in(frame, other) if other is not None else changes.kept_column(frame)
     return Context(
         path=str(path),
@@ -149,6 +146,7 @@ def build_context(
         routes=routes,
         label_change=label_change,
         label_change_note=note,
+        label_change_parameters=parameters,
         kept=kept,
         other_path=str(compare_path) if compare_path is not None else None,
         other=other,

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import polars as pl
 
+from datacur.filters import label_change as label_change_filter
 from datacur.filters.route_policy import policy_reason
 from datacur.labels import SPEED_CLASSES, speed_class_index
 
@@ -20,13 +21,6 @@ TIMELINE_CHECKPOINT = 10
 
 def _keys(frame: pl.DataFrame) -> list[str]:
     return ["root", "route"] if "root" in frame.columns else ["route"]
-
-
-def effective_target_speed() -> pl.Expr:
-    """0 when braking, else the target speed: the quantity the speed label encodes."""
-    return (
-        pl.when(pl.col("brake")).then(0.0).otherwise(pl.col("target_speed")).alias("effective_target_speed")
-    )
 
 
 def checkpoint_angle(checkpoint: int = TIMELINE_CHECKPOINT, dtype: pl.DataType | None = None) -> pl.Expr:
@@ -55,9 +49,14 @@ def example_routes(frame: pl.DataFrame, count: int = 3) -> list[dict]:
 
 
 def timeline(
-    frame: pl.DataFrame, route: dict, label_change: pl.Series, kept: pl.Series | None
+    frame: pl.DataFrame,
+    route: dict,
+    label_change: pl.Series,
+    kept: pl.Series | None,
+    brake_as_zero: bool = label_change_filter.DEFAULTS["brake_as_zero"],
 ) -> pl.DataFrame:
-    """One route in frame order: effective target speed, checkpoint angle, label_change and kept flags."""
+    """One route in frame order: effective target speed (the filter's, null where unknown),
+    checkpoint angle, label_change and kept flags."""
     rows = frame.select(pl.all_horizontal(pl.col(key) == value for key, value in route.items())).to_series()
     selected = frame.filter(rows).with_columns(
         label_change.filter(rows).alias("label_change"),
@@ -69,7 +68,8 @@ def timeline(
         else pl.lit(None, pl.Float64).alias("checkpoint_angle")
     )
     columns = ["frame", "valid", "effective_target_speed", "checkpoint_angle", "label_change", "kept"]
-    return selected.with_columns(effective_target_speed(), angle).select(columns).sort("frame")
+    speed = label_change_filter.effective_speed_expr(brake_as_zero).alias("effective_target_speed")
+    return selected.with_columns(speed, angle).select(columns).sort("frame")
 
 
 # --- base vs filtered ---------------------------------------------------------------------------

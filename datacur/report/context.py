@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import polars as pl
 
@@ -15,12 +16,14 @@ class Context:
 
     path: str
     frame: pl.DataFrame
-    metadata: dict
+    metadata: dict[str, Any]
     routes: pl.DataFrame
     label_change: pl.Series | None
     label_change_note: str
+    #: the label-change test's parameters the flags were computed with (the filter's, or its defaults)
+    label_change_parameters: dict[str, Any]
     kept: pl.Series | None
     other_path: str | None = None
     other: pl.DataFrame | None = None
-    other_metadata: dict | None = None
+    other_metadata: dict[str, Any] | None = None
     classes: tuple[float, ...] = SPEED_CLASSES

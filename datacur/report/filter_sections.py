@@ -70,7 +70,8 @@ def label_change_section(ctx: Context) -> Section:
         body.append(heading("Example routes"))
         body.append(paragraph(_timeline_text(ctx), "note"))
     for route in examples:
-        line = changes.timeline(ctx.frame, route, ctx.label_change, ctx.kept)
+        brake_as_zero = ctx.label_change_parameters["brake_as_zero"]
+        line = changes.timeline(ctx.frame, route, ctx.label_change, ctx.kept, brake_as_zero)
         changed_share = line["label_change"].mean() or 0.0
         caption = f"{line.height:,} frames, {changed_share:.0%} of them label changes."
         body.append(figure(plots.timeline(line, route["route"]), caption))
