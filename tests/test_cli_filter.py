@@ -4,7 +4,7 @@ import polars as pl
 import pytest
 from click.testing import CliRunner
 from conftest import check_manifest
-from test_filters_frames import manifest, route_rows, synthetic, write
+from factories import manifest, route_rows, synthetic, write
 
 from datacur.cli import cli
 from datacur.cli.filter import filter_command

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import polars as pl
 import pytest
-from test_filters_frames import ROUTE, manifest, route_rows
+from factories import ROUTE, manifest, route_rows
 
 from datacur import plugins
 from datacur.errors import ManifestError, PluginError
@@ -378,7 +378,7 @@ def test_a_filter_object_runs_as_a_step_and_bad_results_are_plugin_errors():
 
 
 def test_on_an_indexed_pdm_lite_dataset(tmp_path):
-    from pdm_routes import results, write_route
+    from factories import results, write_route
 
     from datacur.indexing import index_dataset
     from datacur.manifest import read_manifest
@@ -424,7 +424,7 @@ def test_a_filter_reading_a_column_it_does_not_declare_is_a_plugin_error():
 def test_a_file_is_streamed_in_batches_to_the_same_result_as_in_memory(
     tmp_path, monkeypatch, chain, keep_all
 ):
-    from test_filters_frames import synthetic, write
+    from factories import synthetic, write
 
     from datacur import filtering
     from datacur.manifest import read_manifest

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import polars as pl
 import pytest
+from factories import ROUTE, STRAIGHT, at_angle, manifest, route_rows
 from hypothesis import given
 from hypothesis import strategies as st
-from test_filters_frames import ROUTE, STRAIGHT, at_angle, manifest, route_rows
 
 from datacur.errors import ManifestError
 from datacur.filters.base import FilterResult

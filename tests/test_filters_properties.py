@@ -5,9 +5,9 @@ vectorised label-change rule matches a plain-Python reading of curation-rules.md
 import math
 
 import polars as pl
+from factories import synthetic
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_filters_frames import synthetic
 
 from datacur.filtering import filter_manifest
 from datacur.filters.label_change import label_change_mask

@@ -2,7 +2,7 @@
 
 import polars as pl
 import pytest
-from test_filters_frames import manifest, route_rows
+from factories import manifest, route_rows
 
 from datacur.errors import PluginError
 from datacur.filters.base import UnknownValueError, closest
