@@ -69,8 +69,8 @@ def test_dataset_root_and_manifest(tmp_path):
     assert result.exit_code == 0, result.output
     document = json.loads(result.output)
     assert document["routes"][0]["is"] == pytest.approx(0.7)
-    assert document["routes"][0]["coefficient"] is None
-    assert any("manifest" in note for note in document["notes"])
+    assert document["routes"][0]["coefficient"] == pytest.approx(0.7**10)  # 0.1 km from meta.route_length
+    assert not any("route_length" in note for note in document["notes"])
 
 
 @pytest.mark.parametrize(

@@ -295,8 +295,10 @@ def test_manifest_routes_table(tmp_path):
     assert result.routes.height == 3 and result.sources[0]["kind"] == "manifest"
     crashed = _route(result, "Accident/Town13_Rep0_11_route1_01_01_00_00_00")
     assert crashed["is"] == pytest.approx(0.6) and crashed["is_mismatch"] is False
-    assert crashed["km"] is None and crashed["coefficient"] is None  # no route length in the manifest
-    assert any("manifest" in note for note in result.notes)
+    # the routes table keeps meta.route_length (100 m), so km and I are as from the dataset root
+    assert crashed["km"] == pytest.approx(0.1)
+    assert crashed["coefficient"] == pytest.approx(0.6**10)
+    assert not any("route_length" in note for note in result.notes)
     # the library call the report uses: the metadata's routes table straight in
     table = route_metrics(read_metadata(manifest)["routes"])
     assert table.height == 3 and table["is"].to_list() == result.routes["is"].to_list()

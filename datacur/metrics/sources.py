@@ -1,7 +1,7 @@
 """Reading route records from the inputs `datacur metrics` accepts (docs/metrics.md).
 
 - a dataset root: the `results.json.gz` of each route folder below it (PDM-Lite layout);
-- a manifest: its metadata's `routes` table (counts only: no messages, no route length so far);
+- a manifest: its metadata's `routes` table (counts and route length, no messages);
 - a CARLA leaderboard checkpoint JSON (`{"_checkpoint": {"records": [...]}, "entry_status": ...}`),
   a Bench2Drive `merged.json` (the same records plus `scenario_name`, `town_name`, `weather_id`),
   or a single route record (a results.json.gz, gzipped or not).
@@ -22,8 +22,8 @@ import orjson
 import polars as pl
 
 from datacur.metrics.scoring import MetricsError
-from datacur.scanners.pdm_lite_schema import INFRACTION_KINDS
 from datacur.scanners.reading import GZIP_MAGIC, FrameFileError, gunzip, read_gzip_json
+from datacur.schema import INFRACTION_KINDS
 
 RESULTS = "results.json.gz"
 RECORD_SCHEMA = {
@@ -102,7 +102,7 @@ def manifest_route_row(entry: Mapping[str, Any], source: str = "manifest") -> di
 
     The entry holds counts, not messages: a min-speed or outside-lanes infraction, whose penalty
     depends on the percentage in its message, leaves the recomputed IS null. `route_length` (metres)
-    is used when the entry has it (the current PDM-Lite scanner does not record it).
+    comes from the scanner's copy of `meta.route_length` (null in manifests indexed before it was kept).
     """
     if not entry.get("has_results", entry.get("status") is not None):
         return None

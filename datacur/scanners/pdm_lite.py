@@ -17,7 +17,7 @@ from typing import Any
 import msgspec
 import pyarrow as pa
 
-from datacur.scanners import RouteScan
+from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts, points_array
 from datacur.scanners.pdm_lite_schema import (
     INFRACTION_KINDS,
@@ -77,6 +77,7 @@ def read_results(path: str) -> tuple[dict, str | None]:
     infractions = results.get("infractions") if isinstance(results.get("infractions"), dict) else {}
     counts = {kind: _count(infractions.get(kind)) for kind in INFRACTION_KINDS}
     status = results.get("status")
+    meta = results.get("meta") if isinstance(results.get("meta"), dict) else {}
     return {
         "status": status if isinstance(status, str) else None,
         "score": _number(scores.get("score_composed")),
@@ -84,6 +85,7 @@ def read_results(path: str) -> tuple[dict, str | None]:
         "score_penalty": _number(scores.get("score_penalty")),
         "num_infractions": _integer(results.get("num_infractions")),
         "infractions": counts,
+        "route_length": _number(meta.get("route_length")),  # metres; `datacur metrics` needs it for km
     }, None
 
 
@@ -129,7 +131,7 @@ def _label_problem(measurements) -> str | None:
     return f"missing key(s): {', '.join(missing)}" if missing else None
 
 
-class PdmLiteScanner:
+class PdmLiteScanner(Scanner):
     """Scanner for the PDM-Lite layout written by the CARLA-garage expert (4 Hz)."""
 
     name = "pdm-lite"
@@ -247,7 +249,14 @@ class PdmLiteScanner:
             "has_results": results_error is None,
             **{
                 k: results.get(k)
-                for k in ("status", "score", "score_route", "score_penalty", "num_infractions")
+                for k in (
+                    "status",
+                    "score",
+                    "score_route",
+                    "score_penalty",
+                    "num_infractions",
+                    "route_length",
+                )
             },
             "infractions": results.get("infractions", {}),
             **frame_counts(errors),
