@@ -31,7 +31,7 @@ def _blocking_file(folder: Path) -> Path | None:
     return None
 
 
-def check_output_file(path: str | os.PathLike, example: str = "output") -> Path:
+def check_output_file(path: str | os.PathLike[str], example: str = "output") -> Path:
     """`path` as a Path if it can become a file; OutputError (one line) if it is an existing folder
     (the message suggests `path / example`) or if one of its parents is a file. Creates nothing."""
     path = Path(path)
@@ -43,7 +43,7 @@ def check_output_file(path: str | os.PathLike, example: str = "output") -> Path:
     return path
 
 
-def make_parent_folders(path: str | os.PathLike, example: str = "output") -> Path:
+def make_parent_folders(path: str | os.PathLike[str], example: str = "output") -> Path:
     """check_output_file, then create the missing parent folders of `path` (as `mkdir -p`)."""
     path = check_output_file(path, example)
     try:
@@ -53,7 +53,7 @@ def make_parent_folders(path: str | os.PathLike, example: str = "output") -> Pat
     return path
 
 
-def make_output_folder(path: str | os.PathLike) -> Path:
+def make_output_folder(path: str | os.PathLike[str]) -> Path:
     """Create the folder `path` and its missing parents; OutputError if it or a parent is a file."""
     path = Path(path)
     blocker = _blocking_file(path)
@@ -68,7 +68,7 @@ def make_output_folder(path: str | os.PathLike) -> Path:
 
 
 @contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path`, on any error it is removed.
 
     Missing parent folders are created (make_parent_folders). The result gets the permissions a
@@ -93,7 +93,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             tmp.unlink()
 
 
-def write_bytes_atomically(data: bytes, path: str | os.PathLike) -> int:
+def write_bytes_atomically(data: bytes, path: str | os.PathLike[str]) -> int:
     """Write `data` to `path` atomically; returns the number of bytes written."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)

@@ -24,7 +24,7 @@ def _is_points(kind: pa.DataType) -> bool:
     if not (pa.types.is_list(kind) or pa.types.is_large_list(kind) or pa.types.is_fixed_size_list(kind)):
         return False
     inner = kind.value_type
-    return (
+    return bool(
         pa.types.is_list(inner)
         or pa.types.is_large_list(inner)
         or pa.types.is_fixed_size_list(inner)

@@ -11,6 +11,7 @@ import json
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
@@ -47,7 +48,9 @@ REQUIRED_COLUMNS = (
 )
 
 
-def new_metadata(fmt: str, roots: Sequence[str], fps: float, routes: list[dict], lineage: list[dict]) -> dict:
+def new_metadata(
+    fmt: str, roots: Sequence[str], fps: float, routes: list[dict[str, Any]], lineage: list[dict[str, Any]]
+) -> dict[str, Any]:
     """The `datacur` metadata document of a freshly indexed manifest (`roots`: absolute paths)."""
     return {
         "schema_version": SCHEMA_VERSION,
@@ -62,8 +65,8 @@ def new_metadata(fmt: str, roots: Sequence[str], fps: float, routes: list[dict],
 
 
 def lineage_step(
-    command: str, parameters: dict[str, Any], rows_in: int | None, rows_out: int, **extra
-) -> dict:
+    command: str, parameters: dict[str, Any], rows_in: int | None, rows_out: int, **extra: Any
+) -> dict[str, Any]:
     """One lineage entry: what was run, with which parameters, and rows in and out."""
     return {
         "command": command,
@@ -75,7 +78,7 @@ def lineage_step(
     }
 
 
-def with_lineage(metadata: dict, step: dict) -> dict:
+def with_lineage(metadata: dict[str, Any], step: dict[str, Any]) -> dict[str, Any]:
     """A copy of `metadata` with `step` appended to its lineage."""
     return {**metadata, "lineage": [*metadata.get("lineage", []), step]}
 
@@ -83,7 +86,7 @@ def with_lineage(metadata: dict, step: dict) -> dict:
 # --- paths --------------------------------------------------------------------------------------
 
 
-def path_expr(column: str, metadata: dict) -> pl.Expr:
+def path_expr(column: str, metadata: dict[str, Any]) -> pl.Expr:
     """A polars expression for the absolute paths of the `*_path` column `column`, named `column`.
 
     The path columns are relative to the row's dataset root; `datacur index` records the roots as
@@ -114,7 +117,7 @@ def path_expr(column: str, metadata: dict) -> pl.Expr:
 # --- reading ------------------------------------------------------------------------------------
 
 
-def read_metadata(path: str | os.PathLike) -> dict:
+def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The `datacur` metadata of a manifest; ManifestError if the file is not a manifest we can read."""
     path = Path(path)
     if not path.is_file():
@@ -131,7 +134,7 @@ def read_metadata(path: str | os.PathLike) -> dict:
             f"{path}: Parquet file without datacur metadata; create a manifest with `datacur index`"
         )
     try:
-        metadata = json.loads(raw)
+        metadata: dict[str, Any] = json.loads(raw)
     except ValueError:
         raise ManifestError(
             f"{path}: the datacur metadata is not valid JSON; re-create it with `datacur index`"
@@ -145,21 +148,21 @@ def read_metadata(path: str | os.PathLike) -> dict:
     return metadata
 
 
-def scan_manifest(path: str | os.PathLike) -> pl.LazyFrame:
+def scan_manifest(path: str | os.PathLike[str]) -> pl.LazyFrame:
     """A lazy polars frame over a manifest (validated first), like `pl.scan_parquet`."""
     import polars as pl
 
     read_metadata(path)
-    return pl.scan_parquet(path)
+    return pl.scan_parquet(Path(path))
 
 
-def read_manifest(path: str | os.PathLike, columns: Sequence[str] | None = None) -> pl.DataFrame:
+def read_manifest(path: str | os.PathLike[str], columns: Sequence[str] | None = None) -> pl.DataFrame:
     """A manifest as a polars DataFrame (validated first), like `pl.read_parquet`."""
     import polars as pl
 
     read_metadata(path)
     try:
-        return pl.read_parquet(path, columns=list(columns) if columns is not None else None)
+        return pl.read_parquet(Path(path), columns=list(columns) if columns is not None else None)
     except pl.exceptions.ColumnNotFoundError as error:
         raise ManifestError(f"{path}: {error}") from None
 
@@ -176,13 +179,13 @@ def require_columns(
         )
 
 
-def no_rows(source: str | os.PathLike | None = None) -> str:
+def no_rows(source: str | os.PathLike[str] | None = None) -> str:
     """The one wording for a manifest without rows, `[SOURCE: ]the manifest has no rows`: `filter`
     warns with it (and writes the empty manifest), `weights` and `report` refuse with it."""
     return f"{source}: the manifest has no rows" if source is not None else "the manifest has no rows"
 
 
-def require_rows(rows: int, action: str, source: str | os.PathLike | None = None) -> None:
+def require_rows(rows: int, action: str, source: str | os.PathLike[str] | None = None) -> None:
     """ManifestError `[SOURCE: ]the manifest has no rows; there is nothing to ACTION` when `rows` is 0."""
     if rows == 0:
         raise ManifestError(f"{no_rows(source)}; there is nothing to {action}")
@@ -215,12 +218,12 @@ def _dictionary_worthy(field: pa.Field) -> bool:
     without dictionaries on the 11 path columns, writing is 12% faster and reading 2x faster)."""
     if field.name.endswith("_path"):
         return False
-    return (
+    return bool(
         pa.types.is_string(field.type) or pa.types.is_integer(field.type) or pa.types.is_boolean(field.type)
     )
 
 
-def _encode_metadata(metadata: dict) -> bytes:
+def _encode_metadata(metadata: dict[str, Any]) -> bytes:
     return json.dumps(metadata, default=str, allow_nan=False).encode()
 
 
@@ -250,11 +253,11 @@ class ManifestWriter:
     exception the temp file is removed and an existing manifest at `path` is left untouched.
     """
 
-    def __init__(self, path: str | os.PathLike, schema: pa.Schema, row_group_size: int = 20_000):
+    def __init__(self, path: str | os.PathLike[str], schema: pa.Schema, row_group_size: int = 20_000) -> None:
         self.path = Path(path)
         self.schema = schema.remove_metadata()
         self.row_group_size = row_group_size
-        self.metadata: dict | None = None
+        self.metadata: dict[str, Any] | None = None
         self.rows = 0
         self._writer: pq.ParquetWriter | None = None
         self._pending: list[pa.Table] = []  # small tables (one route each) gathered into one row group
@@ -282,14 +285,22 @@ class ManifestWriter:
         if self._pending_rows >= self.row_group_size:
             self._flush()
 
+    def _parquet(self) -> pq.ParquetWriter:
+        """The Parquet writer `__enter__` opened; ValueError outside the `with` block."""
+        if self._writer is None:
+            raise ValueError("ManifestWriter used outside its `with` block")
+        return self._writer
+
     def _flush(self) -> None:
         if self._pending:
             # One chunk per column: the Parquet writer is ~1.5x slower on a table of many small chunks.
             table = pa.concat_tables(self._pending).combine_chunks()
-            self._writer.write_table(table, self.row_group_size)
+            self._parquet().write_table(table, self.row_group_size)
             self._pending, self._pending_rows = [], 0
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         try:
             if exc_type is None:
                 self._flush()
@@ -297,17 +308,19 @@ class ManifestWriter:
                     raise ValueError("ManifestWriter closed without metadata")
                 encoded = _encode_metadata(self.metadata)
                 arrow_schema = self.schema.with_metadata({METADATA_KEY: encoded}).serialize().to_pybytes()
-                self._writer.add_key_value_metadata(
+                self._parquet().add_key_value_metadata(
                     {b"ARROW:schema": base64.b64encode(arrow_schema), METADATA_KEY: encoded}
                 )
-            self._writer.close()
+            self._parquet().close()
         except BaseException as error:
             self._target.__exit__(type(error), error, error.__traceback__)
             raise
         self._target.__exit__(exc_type, exc, tb)
 
 
-def write_manifest(frame: pl.DataFrame | pa.Table, path: str | os.PathLike, metadata: dict) -> Path:
+def write_manifest(
+    frame: pl.DataFrame | pa.Table, path: str | os.PathLike[str], metadata: dict[str, Any]
+) -> Path:
     """Write `frame` with `metadata` to `path` atomically; returns the path."""
     table = to_arrow(frame)
     with ManifestWriter(path, table.schema) as writer:

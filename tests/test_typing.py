@@ -15,8 +15,11 @@ ROOT = Path(__file__).resolve().parent.parent
 STRICT_CLEAN = (
     "datacur/__init__.py",
     "datacur/__main__.py",
+    "datacur/atomic.py",
+    "datacur/contract.py",
     "datacur/errors.py",
     "datacur/labels.py",
+    "datacur/manifest.py",
     "datacur/plugins.py",
     "datacur/report/context.py",
     "datacur/schema.py",
