@@ -21,7 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from datacur.errors import PluginError
-from datacur.filters.base import Filter, FilterResult, parse_filter_spec
+from datacur.filters.base import Filter, FilterResult
 from datacur.manifest import (
     ManifestWriter,
     check_replaceable,
@@ -33,6 +33,7 @@ from datacur.manifest import (
     to_arrow,
     with_lineage,
 )
+from datacur.params import parse_spec
 from datacur.plugins import FILTERS, load_plugin
 
 #: keep_reason of a kept row when no filter in the chain gives one.
@@ -82,7 +83,7 @@ def chain_entries(filters: Sequence[Entry]) -> list[tuple[str, dict[str, Any]]]:
     entries = []
     for entry in filters:
         if isinstance(entry, str):
-            name, raw = parse_filter_spec(entry)
+            name, raw = parse_spec(entry, "filter")
         elif isinstance(entry, tuple | list) and len(entry) == 2 and isinstance(entry[0], str):
             name, raw = entry[0], dict(entry[1] or {})
         else:
@@ -211,7 +212,7 @@ def filter_manifest(
             frame.columns,
             step.filter.required_columns(step.params),
             f"filter {step.name!r}",
-            getattr(step.filter, "missing_columns_hint", None),  # optional for duck-typed filters
+            step.filter.missing_columns_hint,
         )
     frame = frame.drop([c for c in OUTPUT_COLUMNS if c in frame.columns])
     view = frame.select(view_columns(steps, frame.columns))
@@ -304,9 +305,7 @@ def _report(decisions: pl.DataFrame, steps: list[Step], seed: int) -> FilterRepo
         dropped = sum(reasons.values())
         step_reports.append(StepReport(step.name, step.params, rows_in, dropped, reasons))
         rows_in -= dropped
-    baseline = [
-        pl.col(f"k{i}") for i, step in enumerate(steps) if not getattr(step.filter, "subsampling", False)
-    ]
+    baseline = [pl.col(f"k{i}") for i, step in enumerate(steps) if not step.filter.subsampling]
     baseline_rows = decisions.select(pl.all_horizontal(baseline).sum() if baseline else pl.len()).item()
     kept = decisions.filter(pl.col("kept"))
     keep_reasons = dict(kept.group_by("keep_reason").len().sort("len", descending=True).rows())

@@ -21,20 +21,21 @@ from datacur.filtering import (
     filter_manifest,
     format_waterfall,
 )
-from datacur.filters.base import Filter, FilterResult, Param, parse_filter_spec, parse_params
+from datacur.filters.base import Filter, FilterResult
+from datacur.params import Param, parse_params, parse_spec
 from datacur.plugins import FILTERS
 
 # --- specs and parameters ------------------------------------------------------------------------
 
 
-def test_parse_filter_spec():
-    assert parse_filter_spec("valid") == ("valid", {})
-    assert parse_filter_spec("label-change:") == ("label-change", {})
-    assert parse_filter_spec("label-change:keep-random=0.2,angle_threshold=1") == (
+def test_parse_spec():
+    assert parse_spec("valid") == ("valid", {})
+    assert parse_spec("label-change:") == ("label-change", {})
+    assert parse_spec("label-change:keep-random=0.2,angle_threshold=1") == (
         "label-change",
         {"keep_random": "0.2", "angle_threshold": "1"},
     )
-    assert parse_filter_spec("towns:include=Town12,Town13,exclude=Town01") == (
+    assert parse_spec("towns:include=Town12,Town13,exclude=Town01") == (
         "towns",
         {"include": ["Town12", "Town13"], "exclude": "Town01"},
     )
@@ -52,7 +53,7 @@ def test_parse_filter_spec():
 )
 def test_bad_specs(spec, message):
     with pytest.raises(PluginError, match=message):
-        parse_filter_spec(spec)
+        parse_spec(spec)
 
 
 PARAMS = (
@@ -66,7 +67,7 @@ PARAMS = (
 
 
 def test_parse_params_types_and_defaults():
-    assert parse_params(PARAMS, {}, "t") == {
+    assert parse_params(PARAMS, {}, "t", kind="filter") == {
         "f": 0.5,
         "i": 3,
         "b": True,
@@ -75,10 +76,13 @@ def test_parse_params_types_and_defaults():
         "numbers": [],
     }
     got = parse_params(
-        PARAMS, {"f": "1", "i": "7", "b": "off", "s": "b", "names": "x,y", "numbers": ["1", "2"]}, "t"
+        PARAMS,
+        {"f": "1", "i": "7", "b": "off", "s": "b", "names": "x,y", "numbers": ["1", "2"]},
+        "t",
+        kind="filter",
     )
     assert got == {"f": 1.0, "i": 7, "b": False, "s": "b", "names": ["x", "y"], "numbers": [1, 2]}
-    assert parse_params(PARAMS, {"f": 0, "b": False, "numbers": [4]}, "t")["f"] == 0.0
+    assert parse_params(PARAMS, {"f": 0, "b": False, "numbers": [4]}, "t", kind="filter")["f"] == 0.0
 
 
 @pytest.mark.parametrize(
@@ -94,7 +98,7 @@ def test_parse_params_types_and_defaults():
         ({"i": "1.5"}, "expected an integer"),
         ({"i": "0"}, "below the minimum"),
         ({"b": "maybe"}, "expected true or false"),
-        ({"s": "c"}, "not one of a, b"),
+        ({"s": "c"}, "expected one of a, b"),
         ({"f": ["1", "2"]}, "expected one value"),
         ({"names": "x,,y"}, "empty list item"),
         ({"numbers": "1,x"}, "expected an integer"),
@@ -102,7 +106,7 @@ def test_parse_params_types_and_defaults():
 )
 def test_bad_parameters(raw, message):
     with pytest.raises(PluginError, match=message):
-        parse_params(PARAMS, raw, "t")
+        parse_params(PARAMS, raw, "t", kind="filter")
 
 
 def test_default_chain_is_the_papers_recipe():

@@ -79,7 +79,7 @@ def group_metrics(
 
 
 def compute_metrics(
-    inputs: Sequence[str | os.PathLike],
+    inputs: Sequence[str | os.PathLike[str]],
     by: str = "route",
     penalty_scale: float = 1.0,
     formula: str = "lb2.0",

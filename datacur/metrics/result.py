@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
+from typing import Any
 
 import orjson
 import polars as pl
@@ -26,17 +27,17 @@ class MetricsResult:
     routes: pl.DataFrame
     groups: pl.DataFrame | None
     summary: pl.DataFrame
-    sources: tuple[dict, ...]
+    sources: tuple[dict[str, Any], ...]
     notes: tuple[str, ...]
 
     @property
     def mismatches(self) -> int:
         """Routes whose recomputed IS or DS differs from the recorded score."""
-        return self.routes.select(
-            (pl.col("is_mismatch") | pl.col("ds_mismatch")).fill_null(False).sum()
-        ).item()
+        return int(
+            self.routes.select((pl.col("is_mismatch") | pl.col("ds_mismatch")).fill_null(False).sum()).item()
+        )
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         routes = self.routes.drop(_MESSAGE_COLUMNS)
         return {
             "formula": self.formula,
@@ -75,13 +76,13 @@ class MetricsResult:
         return "\n".join(lines)
 
 
-def _cell(value, spec: str, width: int) -> str:
+def _cell(value: object, spec: str, width: int) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return f"{'-':>{width}}"
     return f"{value:>{width}{spec}}"
 
 
-def _check(row: dict) -> str:
+def _check(row: dict[str, Any]) -> str:
     flags = [name for name, key in (("IS", "is_mismatch"), ("DS", "ds_mismatch")) if row[key]]
     return " ".join(f"{flag}!" for flag in flags) or ("ok" if row["is_mismatch"] is not None else "-")
 
@@ -123,11 +124,11 @@ def _group_table(groups: pl.DataFrame, by: str) -> list[str]:
     return lines
 
 
-def _number(value, spec: str) -> str:
+def _number(value: object, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
-def _summary_lines(summary: dict, formula: str) -> list[str]:
+def _summary_lines(summary: dict[str, Any], formula: str) -> list[str]:
     lines = [
         f"mean over {summary['routes']} routes: RC {_number(summary['rc_mean'], '.2f')}, "
         f"IS {_number(summary['is_mean'], '.3f')} (recorded {_number(summary['is_recorded_mean'], '.3f')}), "
@@ -176,7 +177,7 @@ def _mismatch_lines(routes: pl.DataFrame, shown: int = 10) -> list[str]:
     return lines
 
 
-def input_notes(routes: pl.DataFrame, counts: Counter, formula: str) -> list[str]:
+def input_notes(routes: pl.DataFrame, counts: Counter[str], formula: str) -> list[str]:
     """What the reader and the formulas could not do, in words (one note per cause, with a count)."""
     notes = []
     if counts["no_results"]:

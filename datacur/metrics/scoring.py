@@ -210,9 +210,11 @@ def score_routes(records: pl.DataFrame, formula: str = "lb2.0", penalty_scale: f
 def coefficient_expr(penalties: Mapping[str, float], formula: str, prefix: str) -> pl.Expr:
     """I from per-km rate columns `<prefix><kind>` (null when any rate is null)."""
     if formula == "lb2.0":
-        log = sum(pl.col(f"{prefix}{kind}") * math.log(penalties[kind]) for kind in COEFFICIENT_KINDS)
+        log = sum(
+            (pl.col(f"{prefix}{kind}") * math.log(penalties[kind]) for kind in COEFFICIENT_KINDS), pl.lit(0)
+        )
         return log.exp()
-    weight = sum(pl.col(f"{prefix}{kind}") * penalties[kind] for kind in COEFFICIENT_KINDS)
+    weight = sum((pl.col(f"{prefix}{kind}") * penalties[kind] for kind in COEFFICIENT_KINDS), pl.lit(0))
     return 1.0 / (1.0 + weight)
 
 

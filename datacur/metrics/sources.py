@@ -26,7 +26,7 @@ from datacur.scanners.reading import GZIP_MAGIC, FrameFileError, gunzip, read_gz
 from datacur.schema import INFRACTION_KINDS
 
 RESULTS = "results.json.gz"
-RECORD_SCHEMA = {
+RECORD_SCHEMA: dict[str, pl.DataType | type[pl.DataType]] = {
     "source": pl.String,
     "source_kind": pl.String,
     "route": pl.String,
@@ -50,9 +50,9 @@ BENCH2DRIVE_KEYS = ("driving score", "success rate", "eval num")
 class Inputs:
     """The records read, one entry per input (path, kind, records), and what the reader noticed."""
 
-    rows: list[dict] = field(default_factory=list)
-    sources: list[dict] = field(default_factory=list)
-    counts: Counter = field(default_factory=Counter)
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    sources: list[dict[str, Any]] = field(default_factory=list)
+    counts: Counter[str] = field(default_factory=Counter)
 
 
 def records_frame(rows: Sequence[Mapping[str, Any]]) -> pl.DataFrame:
@@ -62,22 +62,27 @@ def records_frame(rows: Sequence[Mapping[str, Any]]) -> pl.DataFrame:
     )
 
 
-def _number(value) -> float | None:
+def _number(value: object) -> float | None:
     return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
 
 
-def _text(value) -> str | None:
+def _object(value: object) -> Mapping[str, Any]:
+    """A JSON object's value as a mapping; {} when it is anything else (missing, a list, a number)."""
+    return value if isinstance(value, dict) else {}
+
+
+def _text(value: object) -> str | None:
     return None if value is None else str(value)
 
 
 def record_row(
     record: Mapping[str, Any], source: str, kind: str, route: str | None = None, **names: str | None
-) -> dict:
+) -> dict[str, Any]:
     """One leaderboard route record as a row; `names` may set scenario and town."""
-    scores = record.get("scores") if isinstance(record.get("scores"), dict) else {}
-    meta = record.get("meta") if isinstance(record.get("meta"), dict) else {}
-    infractions = record.get("infractions") if isinstance(record.get("infractions"), dict) else {}
-    row = {
+    scores = _object(record.get("scores"))
+    meta = _object(record.get("meta"))
+    infractions = _object(record.get("infractions"))
+    row: dict[str, Any] = {
         "source": source,
         "source_kind": kind,
         "route": route if route is not None else _text(record.get("route_id")),
@@ -97,7 +102,7 @@ def record_row(
     return row
 
 
-def manifest_route_row(entry: Mapping[str, Any], source: str = "manifest") -> dict | None:
+def manifest_route_row(entry: Mapping[str, Any], source: str = "manifest") -> dict[str, Any] | None:
     """A route entry of a manifest's metadata `routes` as a row; None when it has no results record.
 
     The entry holds counts, not messages: a min-speed or outside-lanes infraction, whose penalty
@@ -106,8 +111,8 @@ def manifest_route_row(entry: Mapping[str, Any], source: str = "manifest") -> di
     """
     if not entry.get("has_results", entry.get("status") is not None):
         return None
-    counts = entry.get("infractions") if isinstance(entry.get("infractions"), dict) else {}
-    row = {
+    counts = _object(entry.get("infractions"))
+    row: dict[str, Any] = {
         "source": source,
         "source_kind": "manifest",
         "route": _text(entry.get("route")),
@@ -128,7 +133,9 @@ def manifest_route_row(entry: Mapping[str, Any], source: str = "manifest") -> di
     return row
 
 
-def manifest_rows(routes: Iterable[Mapping[str, Any]], source: str = "manifest") -> tuple[list[dict], int]:
+def manifest_rows(
+    routes: Iterable[Mapping[str, Any]], source: str = "manifest"
+) -> tuple[list[dict[str, Any]], int]:
     """Rows of the routes that have a results record, and how many had none."""
     rows, skipped = [], 0
     for entry in routes:
@@ -182,7 +189,7 @@ def _read_manifest(path: Path, found: Inputs) -> None:
     found.sources.append({"input": str(path), "kind": "manifest", "records": len(rows)})
 
 
-def _load_json(path: Path):
+def _load_json(path: Path) -> Any:
     try:
         raw = path.read_bytes()
     except OSError as error:
@@ -227,7 +234,7 @@ def _starts_with(path: Path, magic: bytes) -> bool:
         return False
 
 
-def read_inputs(inputs: Sequence[str | os.PathLike]) -> Inputs:
+def read_inputs(inputs: Sequence[str | os.PathLike[str]]) -> Inputs:
     """The route records of every input, in order; MetricsError naming the input that is unusable."""
     if not inputs:
         raise MetricsError("give at least one input: a dataset root, a manifest or a leaderboard JSON")
