@@ -1,5 +1,6 @@
-"""Arrow types of the manifest's required columns. Only pyarrow: scanners run in worker processes
-that should start fast, without polars."""
+"""Arrow types of the manifest's required columns and the vocabulary shared by every format
+(scanners, metrics, the report). Only pyarrow: scanners run in worker processes that should start
+fast, without polars."""
 
 from __future__ import annotations
 
@@ -7,6 +8,23 @@ import pyarrow as pa
 
 POINT = pa.list_(pa.float64(), 2)  # one [x, y] point
 POINTS = pa.list_(POINT)  # a list of [x, y] points
+
+#: Keys of the CARLA leaderboard's `infractions` record (results.json.gz, checkpoint JSON); a
+#: manifest's routes count each as an `infractions_<key>` column, the metrics as `n_<key>`.
+INFRACTION_KINDS = (
+    "collisions_layout",
+    "collisions_pedestrian",
+    "collisions_vehicle",
+    "red_light",
+    "stop_infraction",
+    "outside_route_lanes",
+    "min_speed_infractions",
+    "yield_emergency_vehicle_infractions",
+    "scenario_timeouts",
+    "route_dev",
+    "vehicle_blocked",
+    "route_timeout",
+)
 
 
 def base_fields() -> list[pa.Field]:

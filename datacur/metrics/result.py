@@ -11,7 +11,7 @@ import orjson
 import polars as pl
 
 from datacur.metrics.scoring import FORMULAS, base_penalties
-from datacur.scanners.pdm_lite_schema import INFRACTION_KINDS
+from datacur.schema import INFRACTION_KINDS
 
 #: Columns of the per-route table left out of the JSON (the raw messages).
 _MESSAGE_COLUMNS = ("min_speed_messages", "outside_lanes_messages", "min_speed_used")

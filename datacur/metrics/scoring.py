@@ -19,7 +19,7 @@ from collections.abc import Mapping
 import polars as pl
 
 from datacur.errors import DatacurError
-from datacur.scanners.pdm_lite_schema import INFRACTION_KINDS
+from datacur.schema import INFRACTION_KINDS
 
 #: Leaderboard 2.0 `PENALTY_VALUE_DICT`: the factor one infraction of each kind multiplies IS by.
 LB20_PENALTIES = {

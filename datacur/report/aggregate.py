@@ -21,7 +21,7 @@ from datacur.labels import (
     label_problems,
     two_hot_histogram,
 )
-from datacur.scanners.pdm_lite_schema import INFRACTION_KINDS
+from datacur.schema import INFRACTION_KINDS
 
 #: Boolean per-frame flags whose share of frames the report shows.
 FLAG_COLUMNS = (

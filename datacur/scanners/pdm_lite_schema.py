@@ -4,23 +4,9 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-from datacur.schema import POINT, base_fields
+from datacur.schema import INFRACTION_KINDS, POINT, base_fields
 
-#: Keys of results.json.gz `infractions`; each becomes an `infractions_<key>` count column.
-INFRACTION_KINDS = (
-    "collisions_layout",
-    "collisions_pedestrian",
-    "collisions_vehicle",
-    "red_light",
-    "stop_infraction",
-    "outside_route_lanes",
-    "min_speed_infractions",
-    "yield_emergency_vehicle_infractions",
-    "scenario_timeouts",
-    "route_dev",
-    "vehicle_blocked",
-    "route_timeout",
-)
+__all__ = ["INFRACTION_KINDS", "MEASUREMENT_COLUMNS", "ROUTE_FIELDS", "SENSOR_FOLDERS", "pdm_lite_schema"]
 
 #: Sensor folders of a route and the file suffix in each: (folder, suffix, path column).
 SENSOR_FOLDERS = (
