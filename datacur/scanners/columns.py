@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import itertools
 from collections import Counter
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import pyarrow as pa
 
 from datacur.schema import POINTS
 
 
-def _to_array(values: list | pa.Array, arrow_type: pa.DataType) -> pa.Array:
+def _to_array(values: Sequence[object] | pa.Array, arrow_type: pa.DataType) -> pa.Array:
     """An Arrow array of `values`; a value that does not fit the type becomes null instead of failing."""
     if isinstance(values, pa.Array):
         return values
@@ -20,7 +22,7 @@ def _to_array(values: list | pa.Array, arrow_type: pa.DataType) -> pa.Array:
         return pa.array([_scalar_or_none(v, arrow_type) for v in values], type=arrow_type)
 
 
-def _scalar_or_none(value, arrow_type: pa.DataType):
+def _scalar_or_none(value: object, arrow_type: pa.DataType) -> object:
     try:
         pa.scalar(value, type=arrow_type)
         return value
@@ -32,9 +34,9 @@ def build_table(
     schema: pa.Schema,
     frames: list[int],
     errors: list[tuple[str, str] | None],
-    route_values: dict,
-    paths: dict[str, list],
-    frame_columns: dict[str, list],
+    route_values: Mapping[str, object],
+    paths: Mapping[str, Sequence[str | None]],
+    frame_columns: Mapping[str, Sequence[object] | pa.Array],
 ) -> pa.Table:
     """One row per frame: frame/valid/error columns, route-level constants, per-frame values, paths."""
     count = len(frames)
@@ -46,7 +48,7 @@ def build_table(
         **frame_columns,
         **paths,
     }
-    arrays = []
+    arrays: list[pa.Array] = []
     for field in schema:
         if field.name in per_frame:
             arrays.append(_to_array(per_frame[field.name], field.type))
@@ -57,7 +59,7 @@ def build_table(
     return pa.Table.from_arrays(arrays, schema=schema)
 
 
-def points_array(routes: list, validated: bool = False) -> pa.Array:
+def points_array(routes: Sequence[Sequence[Sequence[float]] | None], validated: bool = False) -> pa.Array:
     """A list<[x, y]> column from per-frame sequences of [x, y] number pairs (None for a null row).
 
     Builds the Arrow buffers directly (offsets, flat coordinates): several times faster than
@@ -80,7 +82,7 @@ def points_array(routes: list, validated: bool = False) -> pa.Array:
     return pa.ListArray.from_arrays(offsets, points, type=POINTS, mask=mask)
 
 
-def frame_counts(errors: list[tuple[str, str] | None]) -> dict:
+def frame_counts(errors: list[tuple[str, str] | None]) -> dict[str, Any]:
     """The frame counts of a route's `info`: frames, valid_frames, invalid_frames, error_kinds."""
     kinds = Counter(error[0] for error in errors if error is not None)
     invalid = sum(kinds.values())

@@ -64,7 +64,7 @@ def _is_route_folder(path: str, names: set[str]) -> bool:
     return "measurements" in names or RESULTS in names or bool(ROUTE_NAME.match(os.path.basename(path)))
 
 
-def read_results(path: str) -> tuple[dict, str | None]:
+def read_results(path: str) -> tuple[dict[str, Any], str | None]:
     """Route-level fields from results.json.gz, and the error if it is missing or unreadable."""
     try:
         results = read_gzip_json(path)
@@ -73,11 +73,11 @@ def read_results(path: str) -> tuple[dict, str | None]:
         return {}, what
     if not isinstance(results, dict):
         return {}, "results.json.gz: not a JSON object"
-    scores = results.get("scores") if isinstance(results.get("scores"), dict) else {}
-    infractions = results.get("infractions") if isinstance(results.get("infractions"), dict) else {}
+    scores = _object(results.get("scores"))
+    infractions = _object(results.get("infractions"))
     counts = {kind: _count(infractions.get(kind)) for kind in INFRACTION_KINDS}
     status = results.get("status")
-    meta = results.get("meta") if isinstance(results.get("meta"), dict) else {}
+    meta = _object(results.get("meta"))
     return {
         "status": status if isinstance(status, str) else None,
         "score": _number(scores.get("score_composed")),
@@ -89,22 +89,27 @@ def read_results(path: str) -> tuple[dict, str | None]:
     }, None
 
 
-def _count(messages) -> int | None:
+def _object(value: object) -> dict[str, Any]:
+    """`value` if it is a JSON object, else an empty one."""
+    return value if isinstance(value, dict) else {}
+
+
+def _count(messages: object) -> int | None:
     """Number of infraction messages; 0 when the list is absent, None when it is not a list."""
     if messages is None:
         return 0
     return len(messages) if isinstance(messages, list) else None
 
 
-def _number(value) -> float | None:
+def _number(value: object) -> float | None:
     return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
 
 
-def _integer(value) -> int | None:
+def _integer(value: object) -> int | None:
     return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
 
 
-def _non_finite(value) -> bool:
+def _non_finite(value: object) -> bool:
     """A NaN or infinite float, or a list of points ([x, y] lists) holding one."""
     if isinstance(value, float):
         return not math.isfinite(value)
@@ -115,7 +120,7 @@ def _non_finite(value) -> bool:
     return False
 
 
-def _finite_labels(document) -> Any:
+def _finite_labels(document: object) -> Any:
     """`decode_json`'s hook for a measurements document holding NaN or Infinity (parsed by Python's
     json): FrameFileError non_finite naming the label keys that are not finite, else the struct."""
     if isinstance(document, dict):
@@ -125,7 +130,7 @@ def _finite_labels(document) -> Any:
     return msgspec.convert(document, Measurements)
 
 
-def _label_problem(measurements) -> str | None:
+def _label_problem(measurements: msgspec.Struct) -> str | None:
     """Why decoded measurements cannot give labels (a label key is absent or null), or None."""
     missing = [key for key in LABEL_KEYS if getattr(measurements, key) is None]
     return f"missing key(s): {', '.join(missing)}" if missing else None
@@ -153,7 +158,9 @@ class PdmLiteScanner(Scanner):
         return _fingerprint(listing, stats, _stat(f"{route_dir}/{RESULTS}"))
 
     @staticmethod
-    def _read(path: str, file_name: str, stats: dict) -> tuple[Any, tuple[str, str] | None]:
+    def _read(
+        path: str, file_name: str, stats: dict[str, tuple[int, int] | None]
+    ) -> tuple[Any, tuple[str, str] | None]:
         """Decoded measurements of one frame (or NO_MEASUREMENTS) and its error; records its stat."""
         try:
             raw, size, mtime = read_file(path)
@@ -191,7 +198,7 @@ class PdmLiteScanner(Scanner):
 
         measurement_files = sensors["measurements"]
         stats: dict[str, tuple[int, int] | None] = {}  # name -> (size, mtime) as read, for the fingerprint
-        parsed: list = []  # NO_MEASUREMENTS for an invalid frame
+        parsed: list[Any] = []  # NO_MEASUREMENTS for an invalid frame (a run-time struct type: Any)
         errors: list[tuple[str, str] | None] = []
         for frame in frames:
             file_name = measurement_files.get(frame)
@@ -281,13 +288,16 @@ def _paths(prefix: str, names: dict[int, str], frames: list[int]) -> pa.Array:
 SUFFIXES = {folder: suffix for folder, suffix, _ in SENSOR_FOLDERS}
 
 
-def _listing(route_dir) -> dict[str, list[str]]:
+def _listing(route_dir: str | Path) -> dict[str, list[str]]:
     """The file names in each sensor folder of the route, sorted."""
     return {folder: sorted(list_names(f"{route_dir}/{folder}")) for folder, _, _ in SENSOR_FOLDERS}
 
 
 def _disk_bytes(
-    route_dir, sensors: dict[str, dict[int, str]], stats: dict[str, tuple | None], results: tuple | None
+    route_dir: str | Path,
+    sensors: dict[str, dict[int, str]],
+    stats: dict[str, tuple[int, int] | None],
+    results: tuple[int, int] | None,
 ) -> int:
     """Bytes of the route's frame files (every file a `*_path` column names) and its results.json.gz.
 
@@ -309,7 +319,9 @@ def _stat(path: str) -> tuple[int, int] | None:
     return stat.st_size, stat.st_mtime_ns
 
 
-def _fingerprint(listing: dict[str, list[str]], stats: dict[str, tuple | None], results: tuple | None) -> str:
+def _fingerprint(
+    listing: dict[str, list[str]], stats: dict[str, tuple[int, int] | None], results: tuple[int, int] | None
+) -> str:
     """Changes when a frame file appears or disappears, or a measurements or the results file changes.
 
     `stats`: (size, mtime_ns) of each measurements frame file, by name in sorted order (None: unreadable).
@@ -326,7 +338,7 @@ def _fingerprint(listing: dict[str, list[str]], stats: dict[str, tuple | None], 
 _KEPT_VALUES = operator.attrgetter(*KEPT_KEYS)
 
 
-def _frame_columns(parsed: list) -> dict[str, list]:
+def _frame_columns(parsed: list[Any]) -> dict[str, list[Any]]:
     """Per-frame columns from decoded measurements (NO_MEASUREMENTS for invalid frames).
 
     One C-level attrgetter per frame and a zip to transpose: no Python loop per value.

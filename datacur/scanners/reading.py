@@ -17,6 +17,7 @@ import json
 import os
 import zlib
 from collections.abc import Callable
+from typing import Any
 
 import msgspec
 import orjson
@@ -30,12 +31,12 @@ NON_FINITE_WORDS = (b"NaN", b"Infinity")
 class FrameFileError(Exception):
     """A frame file could not be read; `kind` is a short word for the manifest's `error_kind`."""
 
-    def __init__(self, kind: str, message: str):
+    def __init__(self, kind: str, message: str) -> None:
         super().__init__(message)
         self.kind = kind
 
 
-def read_file(path: str | os.PathLike) -> tuple[bytes, int, int]:
+def read_file(path: str | os.PathLike[str]) -> tuple[bytes, int, int]:
     """The bytes of a file, with its size and mtime (ns) as fstat saw them when it was opened."""
     fd = os.open(path, os.O_RDONLY)
     try:
@@ -57,7 +58,7 @@ def gunzip(raw: bytes) -> bytes:
         raise FrameFileError("empty_file", "empty file")
     try:
         return isal_zlib.decompress(raw, wbits=31)
-    except isal_zlib.error:
+    except isal_zlib.error:  # type: ignore[misc]  # isal's stub declares `error` as an instance, not a class
         pass
     # Rare path: ISA-L says only "incomplete or truncated stream"; zlib tells the cases apart.
     if raw[:2] != GZIP_MAGIC:
@@ -73,12 +74,13 @@ def gunzip(raw: bytes) -> bytes:
 
 
 def read_gzip_json(
-    path: str | os.PathLike,
-    decode: Callable[[bytes], object] = orjson.loads,
-    non_finite: Callable[[object], object] | None = None,
-):
+    path: str | os.PathLike[str],
+    decode: Callable[[bytes], Any] = orjson.loads,
+    non_finite: Callable[[Any], Any] | None = None,
+) -> Any:
     """Parse a .json.gz file; FrameFileError(kind) if it is missing, unreadable, empty, not gzip,
-    truncated or bad JSON (see decode_gzip_json)."""
+    truncated or bad JSON (see decode_gzip_json). The result is what `decode` (or `non_finite`) gives:
+    free-form JSON with the default decoder, hence `Any`."""
     try:
         raw, _, _ = read_file(path)
     except FileNotFoundError:
@@ -90,9 +92,9 @@ def read_gzip_json(
 
 def decode_gzip_json(
     raw: bytes,
-    decode: Callable[[bytes], object] = orjson.loads,
-    non_finite: Callable[[object], object] | None = None,
-):
+    decode: Callable[[bytes], Any] = orjson.loads,
+    non_finite: Callable[[Any], Any] | None = None,
+) -> Any:
     """Decompress and parse the bytes of a .json.gz file; FrameFileError(kind) if they are broken.
 
     `decode` may be a msgspec typed decoder: its ValidationError (valid JSON of the wrong shape)
@@ -103,9 +105,9 @@ def decode_gzip_json(
 
 def decode_json(
     data: bytes,
-    decode: Callable[[bytes], object] = orjson.loads,
-    non_finite: Callable[[object], object] | None = None,
-):
+    decode: Callable[[bytes], Any] = orjson.loads,
+    non_finite: Callable[[Any], Any] | None = None,
+) -> Any:
     """Parse JSON `data` with `decode`, also when it holds `NaN`, `Infinity` or `-Infinity`.
 
     A document that `decode` rejects and that contains one of those words is parsed again with

@@ -21,7 +21,7 @@ DETECT_DEPTH = 4
 
 
 def find_folders(
-    root: str | os.PathLike,
+    root: str | os.PathLike[str],
     is_match: Callable[[str, set[str]], bool],
     limit: int | None = None,
     max_depth: int | None = None,
@@ -97,7 +97,7 @@ def list_names(folder: str) -> list[str]:
 
 
 @cache
-def _frame_name(suffix: str) -> re.Pattern:
+def _frame_name(suffix: str) -> re.Pattern[str]:
     # Names are joined with NUL (which no file name contains), so one C-level scan finds them all.
     return re.compile(rf"(?<![^\0])([0-9]+){re.escape(suffix)}(?![^\0])")
 

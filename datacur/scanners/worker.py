@@ -7,7 +7,11 @@ import gc
 import importlib.abc
 import signal
 import sys
+from collections.abc import Sequence
+from importlib.machinery import ModuleSpec
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import pyarrow as pa
 
@@ -15,7 +19,7 @@ from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text, undecodable_names
 
 
-def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | None, dict]:
+def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | None, dict[str, Any]]:
     """Worker: read one route, unless its fingerprint matches the one in the previous manifest.
 
     Returns (kind, rows, info): kind is scanned / reused / failed; rows is the route's table as an
@@ -60,7 +64,9 @@ def init_worker(builtin_scanner: bool = False) -> None:
 
 
 class _NoPandas(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
+    def find_spec(
+        self, name: str, path: Sequence[str] | None = None, target: ModuleType | None = None
+    ) -> ModuleSpec | None:
         if name == "pandas" or name.startswith("pandas."):
             raise ImportError("pandas is not probed in datacur's scan workers")
         return None
@@ -89,7 +95,8 @@ def to_ipc(table: pa.Table) -> bytes:
     sink = pa.BufferOutputStream()
     with pa.ipc.new_stream(sink, table.schema) as writer:
         writer.write_table(table)
-    return sink.getvalue().to_pybytes()
+    data: bytes = sink.getvalue().to_pybytes()
+    return data
 
 
 def from_ipc(data: bytes) -> pa.Table:
