@@ -28,6 +28,8 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 IndexArray = npt.NDArray[np.intp]  # class indices as numpy's searchsorted returns them
+#: Speed classes as a caller gives them: numbers, or the float64 array `validate_classes` returns.
+Classes = Sequence[float] | FloatArray
 
 #: TF++'s target-speed classes in m/s (the paper prints 13.89 and 17.78).
 SPEED_CLASSES: tuple[float, ...] = (0.0, 4.0, 8.0, 10.0, 13.88888888, 16.0, 17.77777777, 20.0)
@@ -39,7 +41,7 @@ HARD_CLASS_TOLERANCE = 0.001
 INVALID_CLASS = -1
 
 
-def validate_classes(classes: Sequence[float]) -> FloatArray:
+def validate_classes(classes: Classes) -> FloatArray:
     """The classes as a float64 array; ValueError unless there are >= 2, finite, strictly increasing."""
     try:
         array = np.asarray(classes, dtype=np.float64)
@@ -52,6 +54,15 @@ def validate_classes(classes: Sequence[float]) -> FloatArray:
     if not np.all(np.diff(array) > 0):
         raise ValueError(f"speed classes must be strictly increasing, got {array.tolist()}")
     return array
+
+
+def parse_speed_classes(text: str) -> tuple[float, ...]:
+    """Comma-separated speed classes (`"0, 5,10,15,25"`), checked as `validate_classes` does; ValueError."""
+    try:
+        numbers = [float(part) for part in text.split(",")]
+    except ValueError:
+        raise ValueError(f"speed classes must be numbers, got {text!r}") from None
+    return tuple(validate_classes(numbers).tolist())
 
 
 def _as_speed(values: Any) -> FloatArray:
@@ -96,7 +107,8 @@ def _inputs(target_speed: Any, brake: Any) -> tuple[FloatArray, BoolArray, dict[
     return speed, braking, problems
 
 
-def _any(problems: dict[str, BoolArray]) -> BoolArray:
+def any_label_problem(problems: dict[str, BoolArray]) -> BoolArray:
+    """True where any of `label_problems`' masks is: the frame has no valid speed label."""
     return problems["missing_brake"] | problems["missing_target_speed"] | problems["negative_target_speed"]
 
 
@@ -108,11 +120,11 @@ def label_problems(target_speed: Any, brake: Any) -> dict[str, BoolArray]:
 
 def invalid_label_mask(target_speed: Any, brake: Any) -> BoolArray:
     """True where a frame has no valid speed label (see the module docstring)."""
-    return _any(_inputs(target_speed, brake)[2])
+    return any_label_problem(_inputs(target_speed, brake)[2])
 
 
 def two_hot_parts(
-    target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES
+    target_speed: Any, brake: Any, classes: Classes = SPEED_CLASSES
 ) -> tuple[IndexArray, IndexArray, FloatArray, FloatArray, BoolArray]:
     """Sparse two-hot labels: (lower class, upper class, lower mass, upper mass, invalid mask).
 
@@ -121,7 +133,7 @@ def two_hot_parts(
     """
     array = validate_classes(classes)
     speed, braking, problems = _inputs(target_speed, brake)
-    invalid = _any(problems)
+    invalid = any_label_problem(problems)
     last = array.size - 1
     value = np.nan_to_num(speed, nan=0.0)
     upper = np.clip(np.searchsorted(array, value, side="right"), 1, last)  # first class with c_u > v
@@ -136,18 +148,26 @@ def two_hot_parts(
     return lower, upper, lower_mass, upper_mass, invalid
 
 
-def two_hot_encode(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> FloatArray:
+def two_hot_encode(target_speed: Any, brake: Any, classes: Classes = SPEED_CLASSES) -> FloatArray:
     """Two-hot labels, shape (n, K) float64; each valid row sums to 1, invalid rows are all NaN."""
     lower, upper, lower_mass, upper_mass, invalid = two_hot_parts(target_speed, brake, classes)
-    labels = np.zeros((lower.size, len(classes)), dtype=np.float64)
-    rows = np.arange(lower.size)
-    np.add.at(labels, (rows, lower), lower_mass)
-    np.add.at(labels, (rows, upper), upper_mass)
+    labels = dense_two_hot(lower, upper, lower_mass, upper_mass, len(classes))
     labels[invalid] = np.nan
     return labels
 
 
-def two_hot_histogram(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> FloatArray:
+def dense_two_hot(
+    lower: IndexArray, upper: IndexArray, lower_mass: FloatArray, upper_mass: FloatArray, n_classes: int
+) -> FloatArray:
+    """The (n, K) float64 matrix of sparse two-hot labels (`two_hot_parts`' first four arrays)."""
+    labels = np.zeros((lower.size, n_classes), dtype=np.float64)
+    rows = np.arange(lower.size)
+    np.add.at(labels, (rows, lower), lower_mass)
+    np.add.at(labels, (rows, upper), upper_mass)
+    return labels
+
+
+def two_hot_histogram(target_speed: Any, brake: Any, classes: Classes = SPEED_CLASSES) -> FloatArray:
     """Column sums of the two-hot labels of the valid rows: a soft class count (no +1)."""
     lower, upper, lower_mass, upper_mass, _ = two_hot_parts(target_speed, brake, classes)
     size = len(classes)
@@ -156,7 +176,7 @@ def two_hot_histogram(target_speed: Any, brake: Any, classes: Sequence[float] = 
     return soft  # type: ignore[return-value]
 
 
-def two_hot_decode(probs: Any, classes: Sequence[float] = SPEED_CLASSES) -> FloatArray:
+def two_hot_decode(probs: Any, classes: Classes = SPEED_CLASSES) -> FloatArray:
     """The expected speed `sum(p_c * c_c)` of each row of class probabilities, shape (n,)."""
     array = validate_classes(classes)
     matrix = np.atleast_2d(np.asarray(probs, dtype=np.float64))
@@ -165,12 +185,12 @@ def two_hot_decode(probs: Any, classes: Sequence[float] = SPEED_CLASSES) -> Floa
     return matrix @ array
 
 
-def speed_class_index(target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES) -> IntArray:
+def speed_class_index(target_speed: Any, brake: Any, classes: Classes = SPEED_CLASSES) -> IntArray:
     """TF++'s hard class per frame (int64): brake -> 0, else the first class among 1..K-1 with
     c >= v - 0.001, clamped to K-1; -1 (INVALID_CLASS) where the label is invalid."""
     array = validate_classes(classes)
     speed, braking, problems = _inputs(target_speed, brake)
-    invalid = _any(problems)
+    invalid = any_label_problem(problems)
     shifted = np.nan_to_num(speed, nan=0.0) - HARD_CLASS_TOLERANCE
     index = 1 + np.searchsorted(array[1:], shifted, side="left")
     index = np.minimum(index, array.size - 1)
@@ -179,7 +199,7 @@ def speed_class_index(target_speed: Any, brake: Any, classes: Sequence[float] = 
 
 
 def hard_class_counts(
-    target_speed: Any, brake: Any, classes: Sequence[float] = SPEED_CLASSES, plus_one: bool = True
+    target_speed: Any, brake: Any, classes: Classes = SPEED_CLASSES, plus_one: bool = True
 ) -> IntArray:
     """Frames per hard class over the valid labels, plus one per class as TF++ does (int64)."""
     index = speed_class_index(target_speed, brake, classes)

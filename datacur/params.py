@@ -125,10 +125,10 @@ def _checked(param: Param, value: Any, where: str) -> Any:
     problem = None
     if param.minimum is not None and value < param.minimum:
         problem = f"below the minimum {param.minimum:g}"
-    elif param.maximum is not None and param.exclusive_maximum and value >= param.maximum:
-        problem = f"not below the maximum {param.maximum:g}"
     elif param.maximum is not None and value > param.maximum:
         problem = f"above the maximum {param.maximum:g}"
+    elif param.maximum is not None and param.exclusive_maximum and value == param.maximum:
+        problem = f"the maximum {param.maximum:g} is excluded"
     if problem is not None:
         raise PluginError(f"{where}: expected {_expected_range(param)}, got {value!r} ({problem})")
     return value

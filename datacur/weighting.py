@@ -11,17 +11,39 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import polars as pl
 
-from datacur.analyzers.base import LabelTable, parse_spec, resolve_parameters
-from datacur.atomic import write_bytes_atomically
+from datacur.analyzers.base import Analyzer
+from datacur.atomic import check_output_file, write_bytes_atomically
+from datacur.class_weights import LabelTable, balanced_weights
 from datacur.errors import DatacurError, ManifestError, PluginError
-from datacur.labels import SPEED_CLASSES, label_problems, speed_class_index, two_hot_parts, validate_classes
-from datacur.manifest import require_columns, require_rows
+from datacur.labels import (
+    SPEED_CLASSES,
+    BoolArray,
+    FloatArray,
+    any_label_problem,
+    label_problems,
+    speed_class_index,
+    two_hot_parts,
+    validate_classes,
+)
+from datacur.manifest import (
+    check_replaceable,
+    lineage_step,
+    read_manifest,
+    read_metadata,
+    require_columns,
+    require_rows,
+    scan_manifest,
+    with_lineage,
+    write_manifest,
+)
+from datacur.params import parse_spec
 from datacur.plugins import ANALYZERS, load_plugin
 
 #: Analyzers run when none are named.
@@ -53,53 +75,24 @@ NOTE = (
 )
 
 
-# --- weight formulas ----------------------------------------------------------------------------
-
-
-def balanced_weights(counts: Sequence[float]) -> np.ndarray:
-    """TF++'s (scikit-learn's "balanced") weights `N / (K * n_c)`, N = sum of counts, K classes."""
-    counts = np.asarray(counts, dtype=np.float64)
-    return counts.sum() / (counts.size * counts)
-
-
-def _per_frame_mean_one(raw: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """Scale `raw` so that sum(n_c * w_c) = N: the mean weight per counted frame is 1, as balanced has."""
-    return raw * counts.sum() / (counts * raw).sum()
-
-
-def inverse_sqrt_weights(counts: Sequence[float]) -> np.ndarray:
-    """`w_c` proportional to `1 / sqrt(n_c)`, scaled so the mean weight per frame is 1."""
-    counts = np.asarray(counts, dtype=np.float64)
-    return _per_frame_mean_one(1.0 / np.sqrt(counts), counts)
-
-
-def effective_numbers(counts: Sequence[float], beta: float) -> np.ndarray:
-    """Cui et al. (2019) effective number of samples `(1 - beta^n_c) / (1 - beta)`."""
-    counts = np.asarray(counts, dtype=np.float64)
-    return -np.expm1(counts * np.log(beta)) / (1.0 - beta) if beta > 0 else np.ones_like(counts)
-
-
-def effective_number_weights(counts: Sequence[float], beta: float = 0.999) -> np.ndarray:
-    """`w_c` proportional to 1 / effective number, scaled so the mean weight per frame is 1."""
-    counts = np.asarray(counts, dtype=np.float64)
-    return _per_frame_mean_one(1.0 / effective_numbers(counts, beta), counts)
-
-
 # --- labels of a manifest -----------------------------------------------------------------------
 
 
-def _classes(classes: Sequence[float]) -> np.ndarray:
+def _classes(classes: Sequence[float]) -> FloatArray:
     try:
         return validate_classes(classes)
     except ValueError as error:
         raise DatacurError(f"bad speed classes: {error}") from None
 
 
-def _true(frame: pl.DataFrame, column: str) -> np.ndarray:
-    return frame.get_column(column).cast(pl.Boolean).fill_null(False).to_numpy()
+def _true(frame: pl.DataFrame, column: str) -> BoolArray:
+    values: BoolArray = frame.get_column(column).cast(pl.Boolean).fill_null(False).to_numpy()
+    return values
 
 
-def label_table(frame: pl.DataFrame, classes: Sequence[float] = SPEED_CLASSES) -> tuple[LabelTable, dict]:
+def label_table(
+    frame: pl.DataFrame, classes: Sequence[float] = SPEED_CLASSES
+) -> tuple[LabelTable, dict[str, Any]]:
     """The labels of `frame` and a summary of which rows count and why others do not.
 
     ManifestError when the label columns are missing, or nothing is left to count.
@@ -119,7 +112,7 @@ def label_table(frame: pl.DataFrame, classes: Sequence[float] = SPEED_CLASSES) -
             "the manifest has no target speed labels (target_speed is null on every valid frame)"
         )
     problems = label_problems(target_speed, brake)
-    invalid = problems["missing_brake"] | problems["missing_target_speed"] | problems["negative_target_speed"]
+    invalid = any_label_problem(problems)
     counted = eligible & ~invalid
     if not counted.any():
         raise ManifestError("no valid frame has a usable speed label (brake and a target speed >= 0)")
@@ -137,8 +130,9 @@ def label_table(frame: pl.DataFrame, classes: Sequence[float] = SPEED_CLASSES) -
         lower_mass=lower_mass,
         upper_mass=upper_mass,
         hard_counts=np.bincount(class_index[counted], minlength=size).astype(np.int64) + 1,
-        soft_counts=np.bincount(lower, lower_mass, minlength=size)
-        + np.bincount(upper, upper_mass, minlength=size),
+        soft_counts=(
+            np.bincount(lower, lower_mass, minlength=size) + np.bincount(upper, upper_mass, minlength=size)
+        ).astype(np.float64),  # numpy's stub types every bincount as intp; with weights it is float64
     )
     summary = {
         "rows": frame.height,
@@ -198,32 +192,41 @@ def class_zero_breakdown(labels: LabelTable, standing_speed: float = STANDING_SP
 
 # --- analyzers ----------------------------------------------------------------------------------
 
+#: (name, analyzer, typed parameters) of one `--analyzer` spec.
+Resolved = tuple[str, Analyzer, dict[str, Any]]
+
 
 def resolve_analyzers(
     analyzers: Sequence[str], parameters: Mapping[str, Mapping[str, Any]] | None = None
-) -> list[tuple[str, Any, dict[str, Any]]]:
+) -> list[Resolved]:
     """(name, analyzer, parameters) for each spec `NAME[:key=value,...]`; PluginError if unknown or bad.
 
     `parameters` maps an analyzer name to extra (typed or text) parameter values.
     """
-    resolved, seen = [], set()
+    resolved: list[Resolved] = []
+    seen: set[str] = set()
     for spec in analyzers:
-        name, raw = parse_spec(spec)
+        name, raw = parse_spec(spec, "analyzer")
         if name in seen:
             raise PluginError(f"analyzer {name!r} is named twice; give its parameters once")
         seen.add(name)
         analyzer = load_plugin(ANALYZERS, name)
-        resolved.append(
-            (name, analyzer, resolve_parameters(analyzer, {**(parameters or {}).get(name, {}), **raw}))
-        )
+        resolved.append((name, analyzer, analyzer.parse_params({**(parameters or {}).get(name, {}), **raw})))
     return resolved
+
+
+def check_analyzers(specs: Sequence[str]) -> tuple[str, ...]:
+    """`specs` once checked (PluginError if an analyzer is unknown or a parameter bad), or
+    DEFAULT_ANALYZERS when there are none: what `weights --analyzer` accepts."""
+    resolve_analyzers(specs)
+    return tuple(specs) or DEFAULT_ANALYZERS
 
 
 def needed_columns(analyzers: Sequence[str] = DEFAULT_ANALYZERS) -> list[str]:
     """Columns to read from a manifest for `compute_weights` (some may be absent from a given one)."""
     columns = [*LABEL_COLUMNS, *BREAKDOWN_COLUMNS]
     for _, analyzer, _ in resolve_analyzers(analyzers):
-        columns += [column for column in getattr(analyzer, "required_columns", ()) if column not in columns]
+        columns += [column for column in analyzer.required_columns if column not in columns]
     return columns
 
 
@@ -272,12 +275,13 @@ def compute_weights(
         },
         "note": NOTE,
     }
-    return json_ready(document)
+    ready: dict[str, Any] = json_ready(document)
+    return ready
 
 
 def makes_columns(analyzers: Sequence[str]) -> bool:
-    """Whether any of `analyzers` makes per-row columns (has a `columns` method)."""
-    return any(hasattr(analyzer, "columns") for _, analyzer, _ in resolve_analyzers(analyzers))
+    """Whether any of `analyzers` makes per-row columns (declares `columns`)."""
+    return any(analyzer.columns is not None for _, analyzer, _ in resolve_analyzers(analyzers))
 
 
 def weight_columns(
@@ -286,18 +290,19 @@ def weight_columns(
     classes: Sequence[float] = SPEED_CLASSES,
     *,
     parameters: Mapping[str, Mapping[str, Any]] | None = None,
-) -> dict[str, np.ndarray]:
+) -> dict[str, FloatArray]:
     """Per-row columns (one value per row of `frame`) of the analyzers that make any, e.g. `sample_weight`.
 
     When none of `analyzers` makes columns, `sample-weights` with its defaults (or `parameters`) is used.
     """
-    resolved = [item for item in resolve_analyzers(analyzers, parameters) if hasattr(item[1], "columns")]
+    resolved = [item for item in resolve_analyzers(analyzers, parameters) if item[1].columns is not None]
     if not resolved:
         resolved = resolve_analyzers(["sample-weights"], parameters)
     labels, _ = label_table(frame, classes)
-    columns: dict[str, np.ndarray] = {}
+    columns: dict[str, FloatArray] = {}
     for _, analyzer, params in resolved:
-        columns.update(analyzer.columns(labels, **params))
+        if analyzer.columns is not None:
+            columns.update(analyzer.columns(labels, **params))
     return columns
 
 
@@ -309,13 +314,141 @@ def with_weight_columns(
     parameters: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> pl.DataFrame:
     """`frame` with the columns of `weight_columns` added (replacing columns of the same name)."""
-    columns = weight_columns(frame, analyzers, classes, parameters=parameters)
+    return _with_columns(frame, weight_columns(frame, analyzers, classes, parameters=parameters))
+
+
+def _with_columns(frame: pl.DataFrame, columns: Mapping[str, FloatArray]) -> pl.DataFrame:
     return frame.with_columns(pl.Series(name, values) for name, values in columns.items())
 
 
-def write_weights_json(document: Mapping[str, Any], path: str | os.PathLike) -> Path:
+def write_weights_json(document: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
     """Write the weights document as JSON atomically (a temp file beside `path`, then os.replace)."""
     path = Path(path)
     text = json.dumps(json_ready(dict(document)), indent=2, allow_nan=False) + "\n"
     write_bytes_atomically(text.encode("utf-8"), path)
     return path
+
+
+# --- text ---------------------------------------------------------------------------------------
+
+
+def format_weights(document: Mapping[str, Any]) -> str:
+    """The weights document as text: the class table, the class-0 split and the paper's note."""
+    extra = [
+        (name, out["weights"])
+        for name, out in document["analyzers"].items()
+        if name != "class-frequency" and "weights" in out
+    ]
+    header = f"{'class':>5} {'m/s':>7} {'km/h':>6} {'count':>10} {'share':>7} {'weight':>7}"
+    header += "".join(f" {name:>{max(len(name), 7)}}" for name, _ in extra)
+    lines = [header]
+    for index, speed in enumerate(document["classes"]):
+        row = f"{index:>5} {speed:>7.2f} {speed * 3.6:>6.1f} {document['frames_per_class'][index]:>10,}"
+        row += f" {document['shares'][index]:>7.1%} {document['weights'][index]:>7.2f}"
+        row += "".join(f" {weights[index]:>{max(len(name), 7)}.2f}" for name, weights in extra)
+        lines.append(row)
+    excluded = document["excluded"]
+    lines.append(
+        f"{document['frames']:,} frames counted ({document['counted']}) of {document['rows']:,} rows; "
+        f"weight = N / (K * n_c) with one extra frame per class (weights.json 'counts')"
+    )
+    if excluded["invalid_labels"]:
+        reasons = ", ".join(
+            f"{n:,} {reason.replace('_', ' ')}" for reason, n in document["invalid_labels"].items() if n
+        )
+        lines.append(
+            f"warning: {excluded['invalid_labels']:,} valid frames have an invalid speed label ({reasons})"
+        )
+    zero = document["class_zero"]
+    lines.append(
+        f"class 0 (brake): {zero['frames']:,} frames, {zero['share_of_frames']:.1%} of counted frames"
+    )
+    if zero["hazard_columns"]:
+        labels = {
+            "braking_for_hazard": f"braking for a hazard (moving > {zero['standing_speed']:g} m/s, hazard flag)",
+            "waiting_for_hazard": "waiting at a hazard (standing, hazard flag)",
+            "braking_without_hazard": "braking, no hazard flag (moving)",
+            "waiting_without_hazard": "waiting, no hazard flag (standing)",
+        }
+        for key, label in labels.items():
+            lines.append(f"  {label:<58} {zero[key]:>10,} {zero['shares'][key]:>7.1%}")
+        if zero["speed_unknown"]:
+            lines.append(f"  {'speed unknown':<58} {zero['speed_unknown']:>10,}")
+    else:
+        lines.append("  (no hazard flag columns in the manifest: cannot split braking from waiting)")
+    lines.append(f"note: {document['note']}")
+    return "\n".join(lines)
+
+
+# --- the `weights` verb ---------------------------------------------------------------------------
+
+
+def default_output(manifest: str | os.PathLike[str]) -> Path:
+    """`<manifest stem>.weights.json` beside the manifest."""
+    path = Path(manifest)
+    return path.with_name(f"{path.stem}.weights.json")
+
+
+@dataclass
+class WeightsResult:
+    """What `weigh_manifest_file` did: the weights.json document and the files it wrote."""
+
+    document: dict[str, Any]
+    output: Path
+    column_output: Path | None = None
+    columns: list[str] = field(default_factory=list)
+    column_rows: int = 0
+
+    def format(self) -> str:
+        """The terminal summary: the class table, the class-0 split, the note and the files written."""
+        lines = [format_weights(self.document), f"wrote {self.output}"]
+        if self.column_output is not None:
+            lines.append(
+                f"wrote {self.column_output} ({self.column_rows:,} rows with {', '.join(self.columns)})"
+            )
+        return "\n".join(lines)
+
+
+def weigh_manifest_file(
+    manifest: str | os.PathLike[str],
+    output: str | os.PathLike[str] | None = None,
+    analyzers: Sequence[str] = DEFAULT_ANALYZERS,
+    classes: Sequence[float] = SPEED_CLASSES,
+    column_output: str | os.PathLike[str] | None = None,
+) -> WeightsResult:
+    """Weigh the manifest at `manifest`: write weights.json to `output` (default: `default_output`)
+    and, with `column_output`, the manifest with the analyzers' per-row columns (`sample-weights`
+    is added when none makes columns) and a `weights` lineage step. Outputs are checked before the
+    work; nothing is written on error. Without `column_output` only the columns the analyzers read
+    are loaded.
+    """
+    specs = list(analyzers)
+    if column_output is not None and not makes_columns(specs):
+        specs.append("sample-weights")
+    target = Path(output) if output is not None else default_output(manifest)
+    check_output_file(target, "weights.json")  # before the work; the writes create missing folders
+    if column_output is not None:
+        check_replaceable(Path(column_output))
+    metadata = read_metadata(manifest)
+    if column_output is not None:
+        frame = read_manifest(manifest)
+    else:
+        lazy = scan_manifest(manifest)
+        present = set(lazy.collect_schema().names())
+        frame = lazy.select([c for c in needed_columns(specs) if c in present]).collect()
+    require_rows(frame.height, "weight", manifest)
+    document = {"manifest": str(manifest), **compute_weights(frame, specs, classes)}
+    result = WeightsResult(document, target)
+    if column_output is not None:
+        added = weight_columns(frame, specs, classes)  # what with_weight_columns adds, named for the lineage
+        weighted = _with_columns(frame, added)
+        parameters = {"analyzers": specs, "classes": list(classes)}
+        step = lineage_step("weights", parameters, frame.height, weighted.height, columns=list(added))
+        write_manifest(weighted, column_output, with_lineage(metadata, step))
+        result.column_output, result.columns, result.column_rows = (
+            Path(column_output),
+            list(added),
+            weighted.height,
+        )
+    write_weights_json(document, target)
+    return result

@@ -8,19 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from datacur.analyzers.base import (
-    Analyzer,
-    LabelTable,
-    Parameter,
-    choice,
-    parse_bool,
-    parse_spec,
-    parse_unit_interval,
-    resolve_parameters,
-)
+from datacur.analyzers.base import Analyzer, LabelTable
+from datacur.class_weights import balanced_weights
 from datacur.errors import ManifestError, PluginError
+from datacur.params import Param, coerce, parse_spec
 from datacur.plugins import ANALYZERS, load_plugin, plugin_names
-from datacur.weighting import balanced_weights, label_table
+from datacur.weighting import label_table
 
 BUILT_INS = [
     "class-frequency",
@@ -49,7 +42,7 @@ def labels() -> LabelTable:
 
 def run(name: str, **params):
     analyzer = load_plugin(ANALYZERS, name)
-    return analyzer.analyze(labels(), **resolve_parameters(analyzer, params))
+    return analyzer.analyze(labels(), **analyzer.parse_params(params))
 
 
 def test_all_built_ins_are_registered():
@@ -62,10 +55,8 @@ def test_built_ins_follow_the_protocol(name):
     assert isinstance(analyzer, Analyzer)
     assert analyzer.name == name
     assert analyzer.description and "\n" not in analyzer.description
-    assert all(
-        isinstance(parameter, Parameter) and parameter.help for parameter in analyzer.parameters.values()
-    )
-    output = analyzer.analyze(labels(), **resolve_parameters(analyzer, {}))
+    assert all(isinstance(parameter, Param) and parameter.help for parameter in analyzer.params)
+    output = analyzer.analyze(labels(), **analyzer.parse_params({}))
     from datacur.weighting import json_ready
 
     json.dumps(json_ready(output), allow_nan=False)
@@ -127,7 +118,7 @@ def test_effective_number_beta():
 
 def sample_weight(**params) -> np.ndarray:
     analyzer = load_plugin(ANALYZERS, "sample-weights")
-    return analyzer.columns(labels(), **resolve_parameters(analyzer, params))["sample_weight"]
+    return analyzer.columns(labels(), **analyzer.parse_params(params))["sample_weight"]
 
 
 def test_sample_weights_follow_the_class_weights():
@@ -173,9 +164,9 @@ def test_sample_weights_bases(base):
 def test_sample_weights_need_a_scenario_column_only_when_balancing():
     table = label_table(frame().drop("scenario"))[0]
     analyzer = load_plugin(ANALYZERS, "sample-weights")
-    assert analyzer.columns(table, **resolve_parameters(analyzer, {}))["sample_weight"].size == 8
+    assert analyzer.columns(table, **analyzer.parse_params({}))["sample_weight"].size == 8
     with pytest.raises(ManifestError, match="scenario"):
-        analyzer.columns(table, **resolve_parameters(analyzer, {"scenarios": "true"}))
+        analyzer.columns(table, **analyzer.parse_params({"scenarios": "true"}))
 
 
 @settings(max_examples=30, deadline=None)
@@ -218,18 +209,95 @@ def test_parse_spec():
         ("effective-number", {"beta": "x"}, "beta"),
         ("sample-weights", {"base": "uniform"}, "base: expected one of"),
         ("sample-weights", {"scenarios": "maybe"}, "expected true or false"),
-        ("class-frequency", {"beta": "0.5"}, "its parameters: none"),
+        ("class-frequency", {"beta": "0.5"}, "parameters: none"),
     ],
 )
 def test_bad_parameters(name, raw, message):
     with pytest.raises(PluginError, match=message):
-        resolve_parameters(load_plugin(ANALYZERS, name), raw)
+        load_plugin(ANALYZERS, name).parse_params(raw)
 
 
 def test_parameter_defaults_and_parsing():
     analyzer = load_plugin(ANALYZERS, "sample-weights")
-    assert resolve_parameters(analyzer, {}) == {"base": "class-frequency", "beta": 0.999, "scenarios": False}
-    assert resolve_parameters(analyzer, {"scenarios": "ON", "beta": 0.5})["scenarios"] is True
-    assert [parse_bool(text) for text in ("1", "no", "False", "yes")] == [True, False, False, True]
-    assert parse_unit_interval("0") == 0.0
-    assert choice("a", "b")("b") == "b"
+    assert analyzer.parse_params({}) == {"base": "class-frequency", "beta": 0.999, "scenarios": False}
+    assert analyzer.parse_params({"scenarios": "ON", "beta": 0.5})["scenarios"] is True
+    boolean, beta = Param("b", "bool", False), next(p for p in analyzer.params if p.name == "beta")
+    assert [coerce(boolean, text) for text in ("1", "no", "False", "yes")] == [True, False, False, True]
+    assert coerce(beta, "0") == 0.0
+    assert coerce(Param("s", "str", "a", choices=("a", "b")), "b") == "b"
+
+
+# --- third-party analyzers ----------------------------------------------------------------------
+
+PLUGIN_SOURCE = """
+import numpy as np
+from datacur.plugins import Analyzer, Param
+
+
+def analyze(labels, scale=(1.0,)):
+    return {"weights": np.resize(np.asarray(scale, dtype=float), labels.n_classes)}
+
+
+ANALYZER = Analyzer(
+    name="repeat",
+    description="weights repeating the `scale` list over the classes",
+    analyze=analyze,
+    params=(Param("scale", "list[float]", [1.0], "weights to repeat", minimum=0.0),),
+)
+
+
+class OldStyle:
+    name = "old-style"
+    description = "a duck-typed analyzer"
+    parameters = {}
+
+    def analyze(self, labels):
+        return {}
+
+
+OLD = OldStyle()
+"""
+
+
+@pytest.fixture
+def third_party(tmp_path, monkeypatch):
+    """Analyzers registered by their own dist-info, like a pip-installed package."""
+    import sys
+
+    from datacur import plugins
+
+    (tmp_path / "thirdparty_repeat.py").write_text(PLUGIN_SOURCE)
+    info = tmp_path / "thirdparty_repeat-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: thirdparty-repeat\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        "[datacur.analyzers]\nrepeat = thirdparty_repeat:ANALYZER\nold-style = thirdparty_repeat:OLD\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    plugins._entry_points.cache_clear()
+    yield
+    plugins._entry_points.cache_clear()
+    sys.modules.pop("thirdparty_repeat", None)
+
+
+def test_a_third_party_analyzer_takes_a_list_parameter_from_its_spec(third_party):
+    from datacur.weighting import compute_weights
+
+    document = compute_weights(frame(), ["repeat:scale=1,2,0.5"])
+    assert document["analyzers"]["repeat"]["parameters"] == {"scale": [1.0, 2.0, 0.5]}
+    assert document["analyzers"]["repeat"]["weights"] == [1.0, 2.0, 0.5, 1.0, 2.0, 0.5, 1.0, 2.0]
+    with pytest.raises(PluginError, match=r"analyzer 'repeat' parameter scale: expected a number >= 0"):
+        compute_weights(frame(), ["repeat:scale=1,-2"])
+
+
+def test_an_object_that_is_not_an_analyzer_is_refused_on_load(third_party):
+    with pytest.raises(PluginError, match=r"analyzer 'old-style' \(thirdparty_repeat:OLD\) is a OldStyle"):
+        load_plugin(ANALYZERS, "old-style")
+
+
+def test_analyzer_specs_follow_the_filter_spec_rules():
+    assert parse_spec("sample-weights:base=none,scenarios=true", "analyzer") == parse_spec(
+        "sample-weights:base=none,scenarios=true", "filter"
+    )
+    with pytest.raises(PluginError, match="bad analyzer spec .*given twice"):
+        parse_spec("inverse-sqrt:counts=hard,counts=soft", "analyzer")

@@ -8,16 +8,18 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from datacur.class_weights import (
+    balanced_weights,
+    effective_number_weights,
+    effective_numbers,
+    inverse_sqrt_weights,
+)
 from datacur.errors import DatacurError, ManifestError, OutputError, PluginError
 from datacur.labels import SPEED_CLASSES
 from datacur.weighting import (
     DEFAULT_ANALYZERS,
     NOTE,
-    balanced_weights,
     compute_weights,
-    effective_number_weights,
-    effective_numbers,
-    inverse_sqrt_weights,
     label_table,
     needed_columns,
     with_weight_columns,

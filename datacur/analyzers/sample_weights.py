@@ -10,20 +10,23 @@ sampler never draws them.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import polars as pl
 
-from datacur.analyzers.base import LabelTable, Parameter, choice, parse_bool, parse_unit_interval
+from datacur.analyzers.base import Analyzer, LabelTable, Param
+from datacur.analyzers.effective_number import BETA
+from datacur.class_weights import balanced_weights, effective_number_weights, inverse_sqrt_weights
+from datacur.labels import FloatArray
 from datacur.manifest import require_columns
-from datacur.weighting import balanced_weights, effective_number_weights, inverse_sqrt_weights
 
 BASES = ("class-frequency", "soft-class-frequency", "inverse-sqrt", "effective-number", "none")
 COLUMN = "sample_weight"
 
 
-def class_weights(labels: LabelTable, base: str, beta: float) -> np.ndarray:
+def class_weights(labels: LabelTable, base: str, beta: float) -> FloatArray:
     """Per-class weights of the base weighting."""
     if base == "class-frequency":
         return balanced_weights(labels.hard_counts)
@@ -47,7 +50,7 @@ def scenario_factors(labels: LabelTable) -> dict[str, float]:
 
 def sample_weights(
     labels: LabelTable, base: str, beta: float, scenarios: bool
-) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+) -> tuple[FloatArray, FloatArray, dict[str, float]]:
     """(per-row weights, per-class weights, scenario factors)."""
     weights = class_weights(labels, base, beta)
     if base == "soft-class-frequency":
@@ -63,36 +66,38 @@ def sample_weights(
     return per_row * labels.frames / per_row.sum(), weights, factors
 
 
-class SampleWeights:
-    name = "sample-weights"
-    description = "per-frame sample_weight column (class weighting, optionally scenario-balanced) for a weighted sampler"
-    parameters = {
-        "base": Parameter(choice(*BASES), "class-frequency", f"class weighting: {', '.join(BASES)}"),
-        "beta": Parameter(parse_unit_interval, 0.999, "beta of base=effective-number"),
-        "scenarios": Parameter(parse_bool, False, "also balance scenarios: factor N / (S * n_s)"),
+def analyze(
+    labels: LabelTable, base: str = "class-frequency", beta: float = 0.999, scenarios: bool = False
+) -> dict[str, Any]:
+    per_row, weights, factors = sample_weights(labels, base, beta, scenarios)
+    counted = per_row[labels.counted]
+    return {
+        "column": COLUMN,
+        "class_weights": weights,
+        "scenario_factors": factors,
+        "frames_weighted": int(labels.frames),
+        "frames_zero": int((~labels.counted).sum()),
+        "min": float(counted.min()),
+        "max": float(counted.max()),
+        "mean": float(counted.mean()),
     }
-    required_columns = ("scenario",)
-
-    def analyze(
-        self, labels: LabelTable, base: str = "class-frequency", beta: float = 0.999, scenarios: bool = False
-    ) -> dict[str, Any]:
-        per_row, weights, factors = sample_weights(labels, base, beta, scenarios)
-        counted = per_row[labels.counted]
-        return {
-            "column": COLUMN,
-            "class_weights": weights,
-            "scenario_factors": factors,
-            "frames_weighted": int(labels.frames),
-            "frames_zero": int((~labels.counted).sum()),
-            "min": float(counted.min()),
-            "max": float(counted.max()),
-            "mean": float(counted.mean()),
-        }
-
-    def columns(
-        self, labels: LabelTable, base: str = "class-frequency", beta: float = 0.999, scenarios: bool = False
-    ) -> dict[str, np.ndarray]:
-        return {COLUMN: sample_weights(labels, base, beta, scenarios)[0]}
 
 
-ANALYZER = SampleWeights()
+def columns(
+    labels: LabelTable, base: str = "class-frequency", beta: float = 0.999, scenarios: bool = False
+) -> dict[str, FloatArray]:
+    return {COLUMN: sample_weights(labels, base, beta, scenarios)[0]}
+
+
+ANALYZER = Analyzer(
+    name="sample-weights",
+    description="per-frame sample_weight column (class weighting, optionally scenario-balanced) for a weighted sampler",
+    analyze=analyze,
+    params=(
+        Param("base", "str", "class-frequency", f"class weighting: {', '.join(BASES)}", choices=BASES),
+        replace(BETA, help="beta of base=effective-number"),
+        Param("scenarios", "bool", False, "also balance scenarios: factor N / (S * n_s)"),
+    ),
+    required_columns=("scenario",),
+    columns=columns,
+)

@@ -4,19 +4,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from datacur.analyzers.base import LabelTable, Parameter
-from datacur.weighting import balanced_weights
+from datacur.analyzers.base import Analyzer, LabelTable
+from datacur.class_weights import balanced_weights
 
 
-class SoftClassFrequency:
-    name = "soft-class-frequency"
-    description = "balanced weights N / (K * n_c) from two-hot (soft) counts with +1 per class"
-    parameters: dict[str, Parameter] = {}
-    required_columns: tuple[str, ...] = ()
-
-    def analyze(self, labels: LabelTable) -> dict[str, Any]:
-        counts = labels.soft_counts + 1.0
-        return {"counts": counts, "weights": balanced_weights(counts)}
+def analyze(labels: LabelTable) -> dict[str, Any]:
+    counts = labels.counts("soft")
+    return {"counts": counts, "weights": balanced_weights(counts)}
 
 
-ANALYZER = SoftClassFrequency()
+ANALYZER = Analyzer(
+    name="soft-class-frequency",
+    description="balanced weights N / (K * n_c) from two-hot (soft) counts with +1 per class",
+    analyze=analyze,
+)

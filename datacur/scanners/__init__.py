@@ -5,9 +5,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import pyarrow as pa
+
+from datacur.params import Param
 
 
 @dataclass
@@ -15,14 +17,22 @@ class RouteScan:
     """What a scanner read from one route folder: its frame rows and its entry of the routes table."""
 
     table: pa.Table
-    info: dict = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
 
+@runtime_checkable
 class Scanner(Protocol):
-    """The interface of a scanner plugin. Instances must be picklable (they run in worker processes)."""
+    """The interface of a scanner plugin. Instances must be picklable (they run in worker processes).
+
+    `params` declares the scanner's parameters like a filter's or an analyzer's (datacur.params);
+    a class that subclasses `Scanner` inherits the empty default. No built-in scanner has any yet,
+    and `datacur index` does not pass any: the declaration is there so that a scanner that needs
+    options (an HDF5 layout, a Roach dataset) declares them the one way datacur knows.
+    """
 
     name: str
     fps: float
+    params: tuple[Param, ...] = ()
 
     def detect(self, root: Path) -> bool:
         """True when `root` looks like a dataset of this format (cheap: a few directory listings)."""

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from datacur.scanners import RouteScan
+from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts
 from datacur.scanners.reading import FrameFileError, read_gzip_json
 from datacur.scanners.walk import (
@@ -129,7 +129,7 @@ def derive_labels(
     return checkpoints, target_speed
 
 
-class Bench2DriveScanner:
+class Bench2DriveScanner(Scanner):
     """Scanner for Bench2Drive clips (Think2Drive expert, 10 Hz)."""
 
     name = "bench2drive"
