@@ -347,3 +347,15 @@ def test_indexed_pdm_lite_routes(tmp_path):
         ]
     )
     np.testing.assert_allclose(counted.get_column("sample_weight").to_numpy(), raw * 12 / raw.sum())
+
+
+def test_the_command_prints_what_the_library_verb_formats(manifest, tmp_path):
+    from datacur.weighting import weigh_manifest_file
+
+    result = invoke(manifest, "-o", tmp_path / "cli.json", "--write-column", tmp_path / "cli.parquet")
+    assert result.exit_code == 0, result.output
+    verb = weigh_manifest_file(manifest, tmp_path / "lib.json", column_output=tmp_path / "lib.parquet")
+    assert verb.columns == ["sample_weight"] and verb.column_rows == 400
+    expected = verb.format().replace("lib.json", "cli.json").replace("lib.parquet", "cli.parquet")
+    assert result.output == expected + "\n"
+    assert json.loads((tmp_path / "cli.json").read_text()) == json.loads((tmp_path / "lib.json").read_text())
