@@ -53,7 +53,7 @@ def status_group(status: pl.Expr) -> pl.Expr:
     )
 
 
-def route_disk_bytes(metadata: dict) -> tuple[int | None, int, int]:
+def route_disk_bytes(metadata: dict[str, Any]) -> tuple[int | None, int, int]:
     """(sum of the routes' `disk_bytes`, routes that have the key, routes) from the metadata's routes.
 
     `datacur index` records each route folder's file sizes as an integer `disk_bytes`; manifests
@@ -68,7 +68,7 @@ def route_disk_bytes(metadata: dict) -> tuple[int | None, int, int]:
     return (sum(sizes) if sizes else None), len(sizes), len(entries)
 
 
-def disk_bytes(frame: pl.DataFrame, metadata: dict) -> int | None:
+def disk_bytes(frame: pl.DataFrame, metadata: dict[str, Any]) -> int | None:
     """Bytes on disk if the manifest knows them: the routes' `disk_bytes` (route_disk_bytes), else a
     `*bytes*` column or metadata key; None when it has none of them."""
     total, _, _ = route_disk_bytes(metadata)
@@ -90,7 +90,7 @@ def manifest_kind(frame: pl.DataFrame) -> str:
     return "filtered" if "keep_reason" in frame.columns else "raw"
 
 
-def overview(frame: pl.DataFrame, metadata: dict, routes: pl.DataFrame) -> dict[str, Any]:
+def overview(frame: pl.DataFrame, metadata: dict[str, Any], routes: pl.DataFrame) -> dict[str, Any]:
     """Headline numbers: frames, valid / invalid, routes, scenarios, towns, hours, disk footprint."""
     fps = metadata.get("fps") or None
     valid = int(frame["valid"].sum()) if frame.height else 0
@@ -112,7 +112,7 @@ def overview(frame: pl.DataFrame, metadata: dict, routes: pl.DataFrame) -> dict[
     }
 
 
-def lineage_table(metadata: dict) -> pl.DataFrame:
+def lineage_table(metadata: dict[str, Any]) -> pl.DataFrame:
     """One row per lineage step: command, parameters (compact text), rows in, rows out."""
     rows = [
         {
@@ -145,7 +145,7 @@ def _compact(value: Any) -> str:
 # --- routes -------------------------------------------------------------------------------------
 
 
-def route_table(frame: pl.DataFrame, metadata: dict) -> pl.DataFrame:
+def route_table(frame: pl.DataFrame, metadata: dict[str, Any]) -> pl.DataFrame:
     """One row per route folder: from the metadata's routes (incl. routes without frames) joined
     with what the frame holds (frames_in_manifest, valid_in_manifest)."""
     infraction_columns = [f"infractions_{k}" for k in INFRACTION_KINDS if f"infractions_{k}" in frame.columns]
@@ -191,7 +191,7 @@ def route_table(frame: pl.DataFrame, metadata: dict) -> pl.DataFrame:
     return table.with_columns(status_group(pl.col("status")).alias("status_group")).sort(keys)
 
 
-def _metadata_routes(metadata: dict, keys: list[str]) -> pl.DataFrame | None:
+def _metadata_routes(metadata: dict[str, Any], keys: list[str]) -> pl.DataFrame | None:
     entries = metadata.get("routes")
     if not entries:
         return None

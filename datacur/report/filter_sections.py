@@ -72,7 +72,7 @@ def label_change_section(ctx: Context) -> Section:
     for route in examples:
         brake_as_zero = ctx.label_change_parameters["brake_as_zero"]
         line = changes.timeline(ctx.frame, route, ctx.label_change, ctx.kept, brake_as_zero)
-        changed_share = line["label_change"].mean() or 0.0
+        changed_share: float = line.select(pl.col("label_change").mean()).item() or 0.0
         caption = f"{line.height:,} frames, {changed_share:.0%} of them label changes."
         body.append(figure(plots.timeline(line, route["route"]), caption))
     return Section("label-changes", "Label changes", "\n".join(body))
@@ -92,6 +92,7 @@ def _timeline_text(ctx: Context) -> str:
 
 def compare_section(ctx: Context) -> Section:
     base, other = ctx.frame, ctx.other
+    assert other is not None, "the comparison section is built only when a second manifest is given"
     kept = changes.kept_in(base, other)
     kept_rows = int(kept.sum())
     other_rows = changes.kept_rows(other)

@@ -199,8 +199,9 @@ def share(value: float | None, digits: int = 1) -> str:
 def size(value: int | None) -> str:
     if value is None:
         return "unknown"
+    scaled: float = value
     for unit in ("B", "KB", "MB", "GB", "TB"):
-        if value < 1000 or unit == "TB":
-            return f"{value:,.0f} {unit}" if unit == "B" else f"{value:,.1f} {unit}"
-        value /= 1000
+        if scaled < 1000 or unit == "TB":
+            return f"{scaled:,.0f} {unit}" if unit == "B" else f"{scaled:,.1f} {unit}"
+        scaled /= 1000
     return ""

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 import polars as pl
 
@@ -337,14 +340,14 @@ def speed_section(ctx: Context) -> Section:
     return Section("speed", "Speed labels", "\n".join(body))
 
 
-def _weights(frame: pl.DataFrame, classes) -> dict | None:
+def _weights(frame: pl.DataFrame, classes: Sequence[float]) -> dict[str, Any] | None:
     try:
         return compute_weights(frame, analyzers=(), classes=classes)
     except DatacurError:
         return None
 
 
-def _skew(weights: dict | None) -> str:
+def _skew(weights: dict[str, Any] | None) -> str:
     if not weights:
         return "–"
     values = np.asarray(weights["weights"], dtype=float)
@@ -352,7 +355,7 @@ def _skew(weights: dict | None) -> str:
     return f"{ratio:,.1f}×" if ratio < 100 else f"{ratio:,.0f}×"
 
 
-def _class_zero(zero: dict) -> str:
+def _class_zero(zero: dict[str, Any]) -> str:
     total = max(zero["frames"], 1)
     cells = [
         ("braking for a hazard (moving, flag set)", zero["braking_for_hazard"]),
