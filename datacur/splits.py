@@ -98,6 +98,7 @@ def assign_splits(
             raise UnknownGroupError(by, unknown, groups)
         chosen = sorted(set(val))
     else:
+        assert val_fraction is not None  # exactly one of the two is given (checked above)
         chosen = val_groups_by_fraction(groups, val_fraction, seed)
     splits = routes.select(
         "route",
@@ -142,8 +143,8 @@ def default_split_output(manifest: Path) -> Path:
 
 
 def split_manifest_file(
-    manifest: str | os.PathLike,
-    output: str | os.PathLike | None = None,
+    manifest: str | os.PathLike[str],
+    output: str | os.PathLike[str] | None = None,
     by: str = "route",
     val: list[str] | None = None,
     val_fraction: float | None = None,
@@ -234,7 +235,7 @@ def _present(manifest: Path) -> pl.DataFrame:
     return lazy.select("route", "frame").unique().collect()
 
 
-def overlap_manifests(a: str | os.PathLike, b: str | os.PathLike) -> OverlapResult:
+def overlap_manifests(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> OverlapResult:
     """The routes (by relative route path) and frames (route, frame) present in both manifests."""
     a, b = Path(a), Path(b)
     left, right = _present(a), _present(b)

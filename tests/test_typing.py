@@ -42,6 +42,7 @@ STRICT_CLEAN = (
     "datacur/report/html.py",
     "datacur/report/sections.py",
     "datacur/schema.py",
+    "datacur/splits.py",
     "datacur/weighting.py",
     "datacur/filters/base.py",
     "datacur/filters/hashing.py",
@@ -57,6 +58,7 @@ STRICT_CLEAN = (
     "datacur/scanners/reading.py",
     "datacur/scanners/walk.py",
     "datacur/scanners/worker.py",
+    "datacur/synth/__init__.py",
     "datacur/synth/faults.py",
     "datacur/synth/motion.py",
     "datacur/synth/records.py",
@@ -64,6 +66,9 @@ STRICT_CLEAN = (
     "datacur/synth/road.py",
     "datacur/synth/routes.py",
     "datacur/synth/writing.py",
+    "datacur/training/__init__.py",
+    "datacur/training/dataset.py",
+    "datacur/training/sampler.py",
 )
 
 

@@ -118,7 +118,9 @@ def synthesize(
         "measurements",
         *[f for f in ALL_FOLDERS if f != "measurements" and (sensors is None or f in sensors)],
     )
-    _check(routes, seed, tuple(frames), nested, list(sensors or []))
+    low, high = frames  # a list from a caller becomes the tuple the checks and the messages show
+    frames = (low, high)
+    _check(routes, seed, frames, nested, list(sensors or []))
     root = Path(out_dir)
     if root.exists() and (not root.is_dir() or any(root.iterdir())):
         raise OutputError(
@@ -126,7 +128,7 @@ def synthesize(
         )
     make_output_folder(root)
 
-    specs = plan_routes(np.random.default_rng(seed), routes, tuple(frames), nested)
+    specs = plan_routes(np.random.default_rng(seed), routes, frames, nested)
     plan = plan_faults(np.random.default_rng([seed, 7]), [spec.frames for spec in specs], faults)
     written, injected = [], []
     for spec in specs:

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import pyarrow as pa
 
 from datacur.errors import ManifestError
@@ -74,8 +75,9 @@ class _Points:
         y = series.arr.get(1).cast(float).fill_null(float("nan")).to_numpy()
         self.values = np.stack([x, y], axis=1).astype(np.float32)
 
-    def get(self, row: int) -> np.ndarray:
-        return self.values[row]
+    def get(self, row: int) -> npt.NDArray[np.float32]:
+        point: npt.NDArray[np.float32] = self.values[row]  # numpy types an integer index's result as Any
+        return point
 
 
 class _PointLists:
@@ -91,8 +93,9 @@ class _PointLists:
         values = points.flatten().to_numpy(zero_copy_only=False)
         self.values = values.astype(np.float32).reshape(-1, 2)
 
-    def get(self, row: int) -> np.ndarray:
-        return self.values[self.offsets[row] : self.offsets[row + 1]]
+    def get(self, row: int) -> npt.NDArray[np.float32]:
+        points: npt.NDArray[np.float32] = self.values[self.offsets[row] : self.offsets[row + 1]]
+        return points
 
 
 class _Strings:
@@ -116,29 +119,35 @@ class _Strings:
     def get(self, row: int) -> str | None:
         if self.null[row]:
             return None
-        return self.data[self.offsets[row] : self.offsets[row + 1]].tobytes().decode("utf-8")
+        text: str = self.data[self.offsets[row] : self.offsets[row + 1]].tobytes().decode("utf-8")
+        return text
 
 
 class _Categories:
     """A string column whose values repeat (route, town, root): int32 codes and a small table of values."""
 
-    def __init__(self, series: pl.Series, transform: Callable[[list], list] | None = None):
+    def __init__(self, series: pl.Series, transform: Callable[[list[str]], list[str]] | None = None):
         import polars as pl
 
         values = series.drop_nulls().unique().sort().to_list()
         codes = series.cast(pl.String).cast(pl.Enum(values)).to_physical()  # position in `values`
         self.codes = codes.cast(pl.Int32).fill_null(len(values)).to_numpy()
-        self.values = [*(transform(values) if transform else values), None]
+        self.values: list[str | None] = [*(transform(values) if transform else values), None]
 
     def get(self, row: int) -> str | None:
-        return self.values[self.codes[row]]
+        code: int = self.codes[row]
+        return self.values[code]
 
 
 def _combined(array: pa.Array | pa.ChunkedArray) -> pa.Array:
     return array.combine_chunks() if isinstance(array, pa.ChunkedArray) else array
 
 
-def _column(series: pl.Series) -> Any:
+#: What `_column` builds for one column: each has `get(row)`, the row's value.
+_Column = _Numbers | _Points | _PointLists | _Strings | _Categories
+
+
+def _column(series: pl.Series) -> _Column:
     import polars as pl
 
     dtype = series.dtype
@@ -176,9 +185,9 @@ class ManifestDataset:
 
     def __init__(
         self,
-        manifest: str | os.PathLike | pl.DataFrame,
+        manifest: str | os.PathLike[str] | pl.DataFrame,
         columns: Sequence[str] | None = None,
-        load_fn: Callable[[dict], Any] | None = None,
+        load_fn: Callable[[dict[str, Any]], Any] | None = None,
         classes: Sequence[float] = SPEED_CLASSES,
     ):
         frame, metadata = _read(manifest, columns)
@@ -265,7 +274,7 @@ def _require(names: Sequence[str], needed: Sequence[str], purpose: str) -> None:
     require_columns(names, needed, purpose)
 
 
-def _read(manifest: Any, columns: Sequence[str] | None) -> tuple[pl.DataFrame, dict | None]:
+def _read(manifest: object, columns: Sequence[str] | None) -> tuple[pl.DataFrame, dict[str, Any] | None]:
     """(the rows, the metadata or None) of a path or a DataFrame; only the columns needed."""
     import polars as pl
 
@@ -286,7 +295,7 @@ def _read(manifest: Any, columns: Sequence[str] | None) -> tuple[pl.DataFrame, d
     return read_manifest(manifest, columns=list(dict.fromkeys([*extra, *wanted]))), metadata
 
 
-def _roots_of(frame: pl.DataFrame) -> dict:
+def _roots_of(frame: pl.DataFrame) -> dict[str, Any]:
     """The metadata `path_expr` needs, for a DataFrame given without its manifest: its `root` values."""
     if "root" not in frame.columns:
         raise ManifestError(

@@ -18,12 +18,18 @@ The rule, per epoch (docs/training.md states it with its trade-off):
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    import polars as pl
 
 
-def validate_weights(weights: Sequence[float] | np.ndarray) -> np.ndarray:
+def validate_weights(weights: Sequence[float] | npt.NDArray[Any]) -> npt.NDArray[np.float64]:
     """The weights as a 1-D float64 array; ValueError if empty, not 1-D, NaN, infinite, negative or all zero."""
     try:
         array = np.asarray(weights, dtype=np.float64)
@@ -72,7 +78,7 @@ class DistributedWeightedSampler:
 
     def __init__(
         self,
-        weights: Sequence[float] | np.ndarray,
+        weights: Sequence[float] | npt.NDArray[Any],
         num_replicas: int = 1,
         rank: int = 0,
         num_samples: int | None = None,
@@ -108,7 +114,7 @@ class DistributedWeightedSampler:
         """Use the draw of `epoch` from now on (call it at the start of every epoch, on every rank)."""
         self.epoch = _positive_int(epoch, "epoch", minimum=0)
 
-    def draw(self, epoch: int | None = None) -> np.ndarray:
+    def draw(self, epoch: int | None = None) -> npt.NDArray[np.int64]:
         """The epoch's draw over all ranks, `num_samples` indices (int64), before padding."""
         epoch = self.epoch if epoch is None else _positive_int(epoch, "epoch", minimum=0)
         generator = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self.seed, epoch])))
@@ -117,7 +123,9 @@ class DistributedWeightedSampler:
             # u in [0, total): the first index whose cumulative weight exceeds u; never a zero weight
             u = generator.random(self.num_samples) * cumulative[-1]
             drawn = np.searchsorted(cumulative, u, side="right")
-            return np.minimum(drawn, self._last_positive).astype(np.int64)  # guards float rounding at the top
+            # the minimum guards float rounding at the top (numpy types a ufunc's result as Any)
+            capped: npt.NDArray[np.int64] = np.minimum(drawn, self._last_positive).astype(np.int64)
+            return capped
         # Efraimidis-Spirakis: key_i = log(u_i) / w_i; sorting keys in descending order gives a weighted
         # random order without replacement (zero weights get -inf and come last, never drawn).
         with np.errstate(divide="ignore"):
@@ -126,7 +134,7 @@ class DistributedWeightedSampler:
         top = np.argpartition(-keys, self.num_samples - 1)[: self.num_samples]
         return top[np.argsort(-keys[top], kind="stable")].astype(np.int64)
 
-    def rank_indices(self, epoch: int | None = None) -> np.ndarray:
+    def rank_indices(self, epoch: int | None = None) -> npt.NDArray[np.int64]:
         """This rank's indices for the epoch, `per_rank` of them, in order."""
         drawn = self.draw(epoch)
         padded = np.resize(drawn, self.total_size)  # repeats the draw from its start: the padding
@@ -139,7 +147,9 @@ class DistributedWeightedSampler:
         return self.per_rank
 
 
-def manifest_weights(manifest, column: str = "sample_weight") -> np.ndarray:
+def manifest_weights(
+    manifest: str | os.PathLike[str] | pl.DataFrame, column: str = "sample_weight"
+) -> npt.NDArray[np.float64]:
     """The sampling weights of a manifest's rows (file order, as `ManifestDataset` reads them), from a
     column, by default `sample_weight` from `datacur weights --write-column`; validated like the
     sampler's (a null weight counts as NaN). `manifest` is a path or a polars DataFrame."""
