@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import polars as pl
@@ -33,8 +33,8 @@ from datacur.manifest import (
     to_arrow,
     with_lineage,
 )
-from datacur.params import parse_spec
-from datacur.plugins import FILTERS, load_plugin
+from datacur.params import Param, parse_spec
+from datacur.plugins import FILTERS, load_plugin, plugin_names
 
 #: keep_reason of a kept row when no filter in the chain gives one.
 PASSED = "passed"
@@ -61,10 +61,10 @@ RECIPE_OPTIONS = {
 
 
 def default_filters(**options: Any) -> list[tuple[str, dict[str, Any]]]:
-    """The paper's recipe as (name, params) pairs: valid, route-policy tfpp, skip-first 10,
-    label-change 0.1 m/s / 0.5 deg keeping 14% of the rest. `options` (keep_random, speed_threshold,
-    angle_threshold, skip_first, route_policy) set the matching filter's parameter."""
-    chain = [(name, {}) for name in RECIPE_FILTERS]
+    """The paper's recipe as (name, params) pairs (describe_recipe() says it with the filters'
+    declared defaults). `options` (keep_random, speed_threshold, angle_threshold, skip_first,
+    route_policy) set the matching filter's parameter."""
+    chain: list[tuple[str, dict[str, Any]]] = [(name, {}) for name in RECIPE_FILTERS]
     params = dict(chain)
     for option, value in options.items():
         key = option.replace("-", "_")
@@ -80,7 +80,7 @@ Entry = str | tuple[str, Mapping[str, Any]]
 
 def chain_entries(filters: Sequence[Entry]) -> list[tuple[str, dict[str, Any]]]:
     """Specs and (name, params) pairs as (name, raw params), with `recipe` expanded."""
-    entries = []
+    entries: list[tuple[str, dict[str, Any]]] = []
     for entry in filters:
         if isinstance(entry, str):
             name, raw = parse_spec(entry, "filter")
@@ -116,6 +116,67 @@ def build_chain(filters: Sequence[Entry | Step] | None = None) -> list[Step]:
             plugin = load_plugin(FILTERS, name)
             steps.append(Step(name, plugin, plugin.parse_params(raw, name)))
     return steps
+
+
+class ChainOptionError(PluginError):
+    """A recipe option given with a custom chain that has no filter it sets, or whose spec sets the
+    same parameter. A usage error: `datacur filter` reports it with click's usage message, exit 2."""
+
+
+def recipe_option_param(option: str) -> Param:
+    """The declared parameter a recipe option sets (`keep_random` -> label-change's `keep_random`):
+    its default, bounds and choices are the option's."""
+    name, key = RECIPE_OPTIONS[option]
+    return next(param for param in load_plugin(FILTERS, name).params if param.name == key)
+
+
+def recipe_chain(specs: Sequence[Entry] = (), options: Mapping[str, Any] | None = None) -> list[Step]:
+    """The steps `datacur filter` runs. Without `specs`, the paper's recipe with the recipe
+    `options` (keep_random, speed_threshold, angle_threshold, skip_first, route_policy); with
+    `specs`, exactly that chain (`recipe` expands to the recipe's filters), each given option set
+    on the chain's matching filters. Options are named as the command's flags in messages.
+
+    ChainOptionError when an option matches no filter of the chain, or a spec sets the same
+    parameter; PluginError for unknown filters, options and bad parameters.
+    """
+    options = {option.replace("-", "_"): value for option, value in (options or {}).items()}
+    if not specs:
+        return build_chain(default_filters(**options))
+    entries = chain_entries(specs)
+    for option, value in options.items():
+        if option not in RECIPE_OPTIONS:
+            raise PluginError(f"the recipe has no option {option!r} (options: {', '.join(RECIPE_OPTIONS)})")
+        flag = "--" + option.replace("_", "-")
+        name, key = RECIPE_OPTIONS[option]
+        matching = [raw for entry, raw in entries if entry == name]
+        if not matching:
+            raise ChainOptionError(f"{flag} sets {name}:{key}, but the --filter chain has no {name} filter")
+        for raw in matching:
+            if key in raw:
+                raise ChainOptionError(f"{flag} and --filter {name}:{key}=... both set {key}; give one")
+            raw[key] = value
+    return build_chain(entries)
+
+
+def describe_recipe() -> str:
+    """The recipe in words, with its filters' declared defaults (`datacur filter --help` says it)."""
+    value = {option: recipe_option_param(option).default for option in RECIPE_OPTIONS}
+    return (
+        f"valid, route-policy {value['route_policy']}, skip-first {value['skip_first']}, label-change "
+        f"{value['speed_threshold']} m/s / {value['angle_threshold']} deg keeping {value['keep_random']:.0%} "
+        "of the rest"
+    )
+
+
+def describe_filters() -> str:
+    """The installed filters, each with its description and its parameters (kind, default, help):
+    what `datacur filter --list-filters` prints."""
+    lines = []
+    for name in plugin_names(FILTERS):
+        plugin = load_plugin(FILTERS, name)
+        lines.append(f"{name}: {plugin.description}")
+        lines.extend(f"    {param.describe()}" for param in plugin.params)
+    return "\n".join(lines)
 
 
 @dataclass
@@ -154,6 +215,10 @@ class FilterReport:
     baseline_rows: int
     keep_reasons: dict[str, int]
     seed: int
+    #: how the chain was run, not what it decided (left out of ==): the input manifest's path when
+    #: run on a file (filter_manifest_file), and whether every input row was written
+    source: str | None = field(default=None, compare=False)
+    keep_all: bool = field(default=False, compare=False)
 
     @property
     def kept_label_change(self) -> int:
@@ -218,7 +283,7 @@ def filter_manifest(
     view = frame.select(view_columns(steps, frame.columns))
     results = [_apply(step, view, seed) for step in steps]
     decisions = _evaluate(frame, results, steps)
-    report = _report(decisions, steps, seed)
+    report = replace(_report(decisions, steps, seed), keep_all=keep_all)
     columns = decisions.select("kept", "keep_reason", "drop_reason", "drop_rule")
     result = pl.concat([frame, columns], how="horizontal")
     if not keep_all:
@@ -315,21 +380,22 @@ def _report(decisions: pl.DataFrame, steps: list[Step], seed: int) -> FilterRepo
 # --- files ----------------------------------------------------------------------------------------
 
 
-def default_output(path: str | os.PathLike) -> Path:
+def default_output(path: str | os.PathLike[str]) -> Path:
     """`<input stem>.filtered.parquet` beside the input."""
     path = Path(path)
     return path.with_name(f"{path.stem}.filtered.parquet")
 
 
 def filter_manifest_file(
-    path: str | os.PathLike,
-    output: str | os.PathLike | None = None,
+    path: str | os.PathLike[str],
+    output: str | os.PathLike[str] | None = None,
     filters: Sequence[Entry | Step] | None = None,
     seed: int = 0,
     keep_all: bool = False,
-) -> tuple[Path, FilterReport]:
+) -> FilterRun:
     """Filter the manifest at `path` into `output` (default: default_output(path)), atomically,
     with a `filter` lineage step appended to the input's metadata. Nothing is written on error.
+    Returns a FilterRun: (path written, report); `.format()` is what `datacur filter` prints.
 
     Only the columns the filters read are loaded to decide; the manifest itself is then streamed
     through in batches, so memory holds the decisions and one batch, not the whole manifest
@@ -343,6 +409,7 @@ def filter_manifest_file(
     names = source.schema_arrow.names
     frame = read_manifest(path, columns=view_columns(steps, names))
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
+    report = replace(report, source=str(path), keep_all=keep_all)
     del frame
     written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)
     decisions = to_arrow(decided.select(OUTPUT_COLUMNS))
@@ -371,11 +438,28 @@ def filter_manifest_file(
                 table = table.append_column(schema.field(name), part.column(name))
             writer.write(table if keep_all else table.filter(part.column("kept")))
         writer.metadata = with_lineage(metadata, step)
-    return target, report
+    return FilterRun(target, report)
+
+
+class FilterRun(NamedTuple):
+    """What `filter_manifest_file` did: the manifest written and the chain's report. A named tuple,
+    so `target, report = filter_manifest_file(...)` reads as it always has."""
+
+    path: Path
+    report: FilterReport
+
+    def format(self) -> str:
+        """The waterfall and the file written, as `datacur filter` prints them."""
+        return f"{format_waterfall(self.report)}\nwrote {self.path}"
+
+    @property
+    def warning(self) -> str | None:
+        """empty_output_warning of the run: the output has no rows (still written), else None."""
+        return empty_output_warning(self.report, self.report.source or self.path, self.report.keep_all)
 
 
 def empty_output_warning(
-    report: FilterReport, source: str | os.PathLike, keep_all: bool = False
+    report: FilterReport, source: str | os.PathLike[str], keep_all: bool = False
 ) -> str | None:
     """What `datacur filter` warns about (the output is still written, exit 0), else None: the input
     manifest has no rows (the no-rows wording `weights` and `report` refuse with), or the chain kept

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from datacur.cli.filter import Number
+from datacur.cli.options import Number
 from datacur.splits import GROUPS, UnknownGroupError, split_manifest_file
 
 

@@ -1,0 +1,105 @@
+"""Pieces the commands share: the `-o/--output` option, a finite-number type, and click options
+made from a plugin's declared parameters (their defaults, bounds and choices)."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+from click.core import ParameterSource
+
+from datacur.params import Param
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class Number(click.ParamType[float, Any]):
+    """A finite float within [minimum, maximum] (click's FloatRange lets NaN through)."""
+
+    name = "number"
+
+    def __init__(self, minimum: float = -math.inf, maximum: float = math.inf):
+        self.minimum, self.maximum = minimum, maximum
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(number) or not self.minimum <= number <= self.maximum:
+            if self.maximum < math.inf:
+                bounds = f" between {self.minimum} and {self.maximum}"
+            else:
+                bounds = f" >= {self.minimum}" if self.minimum > -math.inf else ""
+            self.fail(f"{value!r} is not a finite number{bounds}", param, ctx)
+        return number
+
+
+def param_type(param: Param) -> click.ParamType[Any, Any]:
+    """The click type accepting what `param` accepts: its choices, or its kind within its bounds."""
+    if param.choices is not None:
+        return click.Choice(param.choices)
+    if param.kind == "float":
+        low = -math.inf if param.minimum is None else param.minimum
+        return Number(low, math.inf if param.maximum is None else param.maximum)
+    if param.kind == "int":
+        bounds = [None if bound is None else int(bound) for bound in (param.minimum, param.maximum)]
+        return click.IntRange(min=bounds[0], max=bounds[1])
+    return click.BOOL if param.kind == "bool" else click.STRING
+
+
+def param_option(name: str, param: Param, help: str) -> Callable[[F], F]:
+    """The option `--<name>` (`_` as `-`) with `param`'s type and default (shown in --help)."""
+    flag = "--" + name.replace("_", "-")
+    return click.option(flag, type=param_type(param), default=param.default, show_default=True, help=help)
+
+
+def output_option(help: str) -> Callable[[F], F]:
+    """`-o/--output PATH`, the output of every command that writes one file."""
+    return click.option("-o", "--output", type=click.Path(path_type=Path), help=help)
+
+
+def options(*decorators: Callable[[F], F]) -> Callable[[F], F]:
+    """Apply click option decorators in the order listed (the order --help shows them in)."""
+
+    def apply(command: F) -> F:
+        for decorator in reversed(decorators):
+            command = decorator(command)
+        return command
+
+    return apply
+
+
+def given(values: dict[str, Any]) -> dict[str, Any]:
+    """The `values` whose options the user gave (on the command line or from the environment)."""
+    ctx = click.get_current_context()
+    return {
+        k: v for k, v in values.items() if ctx.get_parameter_source(k) not in (ParameterSource.DEFAULT, None)
+    }
+
+
+def list_option(flag: str, render: Callable[[], str], help: str) -> Callable[[F], F]:
+    """An eager `flag` that prints `render()` and exits 0 (e.g. --list-filters)."""
+
+    def callback(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+        if value and not ctx.resilient_parsing:
+            click.echo(render())
+            ctx.exit(0)
+
+    return click.option(flag, is_flag=True, is_eager=True, expose_value=False, callback=callback, help=help)
+
+
+@contextlib.contextmanager
+def usage_errors(hint: str | None, *errors: type[Exception]) -> Iterator[None]:
+    """Library `errors` raised inside as click usage errors (exit 2): an invalid value of the option
+    `hint`, or with no hint a plain usage error."""
+    try:
+        yield
+    except errors as error:
+        if hint is None:
+            raise click.UsageError(str(error)) from None
+        raise click.BadParameter(str(error), param_hint=hint) from None
