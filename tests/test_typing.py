@@ -55,6 +55,7 @@ STRICT_CLEAN = (
     "datacur/filters/skip_first.py",
     "datacur/filters/stride.py",
     "datacur/filters/valid.py",
+    "datacur/scanners/bench2drive.py",
     "datacur/scanners/columns.py",
     "datacur/scanners/__init__.py",
     "datacur/scanners/pdm_lite_schema.py",

@@ -15,8 +15,10 @@ import math
 import os
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import pyarrow as pa
 
 from datacur.scanners import RouteScan, Scanner
@@ -85,19 +87,19 @@ def _is_clip(path: str, names: set[str]) -> bool:
     return "anno" in names or bool(CLIP_NAME.match(os.path.basename(path)))
 
 
-def _finite(value) -> bool:
+def _finite(value: object) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def derive_labels(
-    frames: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
-    theta: np.ndarray,
-    speed: np.ndarray,
-    should_brake: np.ndarray,
+    frames: npt.NDArray[np.int64],
+    x: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    theta: npt.NDArray[np.float64],
+    speed: npt.NDArray[np.float64],
+    should_brake: npt.NDArray[np.bool_],
     fps: float,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Checkpoints (n, 20, 2) in each frame's ego frame and target speeds (n,), from the clip's poses.
 
     Inputs are the valid frames of one clip in frame order; world frame is CARLA's (yaw = theta - pi/2).
@@ -127,6 +129,18 @@ def derive_labels(
     later = np.searchsorted(frames, frames + round(HORIZON_SECONDS * fps), side="right") - 1
     target_speed = np.where(should_brake, 0.0, speed[np.clip(later, 0, count - 1)])
     return checkpoints, target_speed
+
+
+def _anno_problem(anno: object) -> tuple[str, str] | None:
+    """Why a decoded anno document gives no labels, as (error kind, what is wrong), or None."""
+    if not isinstance(anno, dict):
+        return "bad_fields", "not a JSON object"
+    bad = [key for key in LABEL_KEYS if not _finite(anno.get(key))]
+    if not bad:
+        return None
+    if all(isinstance(anno.get(key), float) for key in bad):
+        return "non_finite", f"non-finite number in {', '.join(bad)}"
+    return "bad_fields", f"missing or non-numeric {', '.join(bad)}"
 
 
 class Bench2DriveScanner(Scanner):
@@ -163,7 +177,8 @@ class Bench2DriveScanner(Scanner):
         listing = {folder: list_names(os.path.join(route_dir, folder)) for folder, _, _ in SENSOR_FOLDERS}
         sensors = {folder: frames_from_names(listing[folder], suffix) for folder, suffix, _ in SENSOR_FOLDERS}
         frames = sorted(set().union(*sensors.values()))
-        parsed, errors = [], []
+        parsed: list[dict[str, Any]] = []  # {} for an invalid frame
+        errors: list[tuple[str, str] | None] = []
         for frame in frames:
             name = sensors["anno"].get(frame)
             if name is None:
@@ -177,19 +192,14 @@ class Bench2DriveScanner(Scanner):
                 parsed.append({})
                 errors.append((error.kind, f"anno/{name}: {error}"))
                 continue
-            bad = not isinstance(anno, dict) or [key for key in LABEL_KEYS if not _finite(anno.get(key))]
-            if bad:
-                non_finite = isinstance(anno, dict) and all(isinstance(anno.get(k), float) for k in bad)
-                what = (
-                    "not a JSON object"
-                    if not isinstance(anno, dict)
-                    else f"{'non-finite number in' if non_finite else 'missing or non-numeric'} {', '.join(bad)}"
-                )
-                parsed.append({})
-                errors.append(("non_finite" if non_finite else "bad_fields", f"anno/{name}: {what}"))
-            else:
+            problem = _anno_problem(anno)
+            if problem is None:
                 parsed.append(anno)
                 errors.append(None)
+            else:
+                kind, what = problem
+                parsed.append({})
+                errors.append((kind, f"anno/{name}: {what}"))
 
         columns = self._label_columns(frames, parsed, errors)
         for key, column, _ in ANNO_COLUMNS:
@@ -225,8 +235,8 @@ class Bench2DriveScanner(Scanner):
         return RouteScan(table, info)
 
     def _label_columns(
-        self, frames: list[int], parsed: list[dict], errors: list
-    ) -> dict[str, list | pa.Array]:
+        self, frames: list[int], parsed: list[dict[str, Any]], errors: list[tuple[str, str] | None]
+    ) -> dict[str, list[Any] | pa.Array]:
         valid = [i for i, error in enumerate(errors) if error is None]
         values = {key: np.array([parsed[i][key] for i in valid], dtype=np.float64) for key in LABEL_KEYS}
         should_brake = np.array([bool(parsed[i].get("should_brake")) for i in valid], dtype=bool)
@@ -240,8 +250,10 @@ class Bench2DriveScanner(Scanner):
             self.fps,
         )
         count = len(frames)
-        speed, target, brake = [None] * count, [None] * count, [None] * count
-        points: list = [None] * count
+        speed: list[float | None] = [None] * count
+        target: list[float | None] = [None] * count
+        brake: list[bool | None] = [None] * count
+        points: list[Any] = [None] * count  # a valid frame's checkpoints as nested lists
         for position, i in enumerate(valid):
             speed[i] = float(values["speed"][position])
             target[i] = float(target_speed[position])
