@@ -44,6 +44,7 @@ STRICT_CLEAN = (
     "datacur/report/context.py",
     "datacur/report/filter_sections.py",
     "datacur/report/html.py",
+    "datacur/report/plots.py",
     "datacur/report/sections.py",
     "datacur/schema.py",
     "datacur/splits.py",

@@ -13,6 +13,7 @@ from pathlib import PurePosixPath
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import polars as pl
 
 from datacur.labels import (
@@ -322,7 +323,7 @@ def class_histograms(frame: pl.DataFrame, classes: Sequence[float] = SPEED_CLASS
 
 def speed_target_histogram(
     frame: pl.DataFrame, bins: int = 60, top: float | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """2-D histogram of (target_speed, speed) over valid frames: (counts[speed, target], target edges, speed edges)."""
     rows = labelled(frame).select("target_speed", "speed").drop_nulls().drop_nans()
     target, speed = rows["target_speed"].to_numpy(), rows["speed"].to_numpy()

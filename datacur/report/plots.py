@@ -8,10 +8,14 @@ from __future__ import annotations
 
 import io
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
+import polars as pl
 from matplotlib import colormaps
-from matplotlib.colors import LogNorm, to_rgb
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap, LogNorm, to_rgb
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import (
@@ -38,16 +42,30 @@ STATUS_COLORS = {"Perfect": GREEN, "Completed": BLUE, "Failed": RED, "no results
 FULL = 10.8
 HALF = 5.3
 
+#: An RGB colour, each channel in [0, 1].
+RGB = tuple[float, float, float]
 
-def _figure(width: float, height: float, **subplots) -> tuple[Figure, object]:
+
+def _figure(width: float, height: float) -> tuple[Figure, Axes]:
     figure = Figure(figsize=(width, height), layout="constrained")
-    axes = figure.subplots(**subplots)
-    for ax in np.atleast_1d(axes).ravel():
+    ax = figure.subplots()
+    _style(ax)
+    return figure, ax
+
+
+def _figure_rows(width: float, height: float, height_ratios: list[float]) -> tuple[Figure, list[Axes]]:
+    """A figure of stacked axes sharing x, one per height ratio (top first)."""
+    figure = Figure(figsize=(width, height), layout="constrained")
+    grid = figure.subplots(
+        len(height_ratios), sharex=True, squeeze=False, gridspec_kw={"height_ratios": height_ratios}
+    )
+    axes: list[Axes] = list(grid[:, 0])
+    for ax in axes:
         _style(ax)
     return figure, axes
 
 
-def _style(ax) -> None:
+def _style(ax: Axes) -> None:
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     for side in ("left", "bottom"):
@@ -55,8 +73,8 @@ def _style(ax) -> None:
     ax.tick_params(colors=INK, labelsize=8.5, length=3, color=GREY)
     ax.xaxis.label.set_color(INK)
     ax.yaxis.label.set_color(INK)
-    ax.xaxis.label.set_size(9)
-    ax.yaxis.label.set_size(9)
+    ax.xaxis.label.set_fontsize(9)
+    ax.yaxis.label.set_fontsize(9)
     ax.set_axisbelow(True)
 
 
@@ -67,7 +85,7 @@ def render(figure: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def _thousands(value: float, _position=None) -> str:
+def _thousands(value: float, _position: int | None = None) -> str:
     if abs(value) >= 1e6:
         return f"{value / 1e6:.1f}M".replace(".0M", "M")
     if abs(value) >= 1e4:
@@ -119,7 +137,7 @@ def hbar(
     return render(figure)
 
 
-def histogram(values: np.ndarray, xlabel: str, ylabel: str, bins: int = 30, width: float = HALF) -> bytes:
+def histogram(values: npt.ArrayLike, xlabel: str, ylabel: str, bins: int = 30, width: float = HALF) -> bytes:
     """A plain histogram of `values` (e.g. frames per route), with its median marked."""
     figure, ax = _figure(width, 2.8)
     values = np.asarray(values, dtype=float)
@@ -140,19 +158,30 @@ def histogram(values: np.ndarray, xlabel: str, ylabel: str, bins: int = 30, widt
 #: tab10, then tab20's light shades in an order where each differs clearly from the two colours before
 #: it (never a dark / light pair of one hue side by side, as tab20's own order has: Town12 / Town13).
 _LIGHT_ORDER = (3, 2, 0, 1, 5, 9, 8, 6, 7, 4)
+
+
+def _listed_colors(name: str) -> tuple[RGB, ...]:
+    """The colours of one of matplotlib's listed (qualitative) colour maps."""
+    colormap = colormaps[name]
+    if not isinstance(colormap, ListedColormap):
+        raise TypeError(f"matplotlib colour map {name} is not a listed colour map")
+    # the stub types `colors` as any colour or array; tab10 and tab20 hold a tuple of RGB tuples
+    return cast(tuple[RGB, ...], colormap.colors)
+
+
 TOWN_PALETTE = (
-    *colormaps["tab10"].colors,
-    *(colormaps["tab20"].colors[2 * hue + 1] for hue in _LIGHT_ORDER),
+    *_listed_colors("tab10"),
+    *(_listed_colors("tab20")[2 * hue + 1] for hue in _LIGHT_ORDER),
 )
 
 
-def town_colors(towns: Sequence[str]) -> dict[str, tuple]:
+def town_colors(towns: Sequence[str]) -> dict[str, RGB]:
     """A colour per town, assigned in town order from TOWN_PALETTE (neighbours differ clearly)."""
     return {town: TOWN_PALETTE[i % len(TOWN_PALETTE)] for i, town in enumerate(sorted(towns))}
 
 
 def stacked_hbar(
-    categories: Sequence[str], stacks: dict[str, np.ndarray], colors: dict[str, tuple], xlabel: str
+    categories: Sequence[str], stacks: dict[str, npt.NDArray[np.float64]], colors: dict[str, RGB], xlabel: str
 ) -> bytes:
     """Horizontal bars stacked by `stacks` (name -> value per category), legend at the right."""
     figure, ax = _figure(FULL, 0.9 + 0.22 * max(len(categories), 1))
@@ -162,7 +191,7 @@ def stacked_hbar(
         ax.barh(positions, values, left=left, color=colors[name], height=0.75, label=name, linewidth=0)
         left = left + values
     for y, total in zip(positions, left, strict=True):
-        ax.text(total, y, f" {total:,.0f}", va="center", fontsize=7.5, color=INK)
+        ax.text(total, float(y), f" {total:,.0f}", va="center", fontsize=7.5, color=INK)
     ax.set_yticks(positions, categories)
     ax.invert_yaxis()
     ax.set_xlim(0, max(float(left.max()) if left.size else 1.0, 1.0) * 1.1)
@@ -184,7 +213,7 @@ def class_labels(classes: Sequence[float]) -> list[str]:
 
 def grouped_bars(
     classes: Sequence[float],
-    series: dict[str, np.ndarray],
+    series: dict[str, npt.NDArray[np.float64]],
     ylabel: str,
     colors: Sequence[str] = (BLUE, ORANGE),
     percent: bool = False,
@@ -211,7 +240,9 @@ def grouped_bars(
 PAPER_LABEL = "paper (TF++ data)"
 
 
-def weight_figure(classes: Sequence[float], weights: np.ndarray, reference: Sequence[float] | None) -> Figure:
+def weight_figure(
+    classes: Sequence[float], weights: npt.NDArray[np.float64], reference: Sequence[float] | None
+) -> Figure:
     """The figure of `weight_bars`: this manifest's weight per class as a labelled bar and, when given,
     the paper's weight as a narrow orange bar to its right, clear of the value label above the bar."""
     figure, ax = _figure(HALF, 3.0)
@@ -244,12 +275,18 @@ def weight_figure(classes: Sequence[float], weights: np.ndarray, reference: Sequ
     return figure
 
 
-def weight_bars(classes: Sequence[float], weights: np.ndarray, reference: Sequence[float] | None) -> bytes:
+def weight_bars(
+    classes: Sequence[float], weights: npt.NDArray[np.float64], reference: Sequence[float] | None
+) -> bytes:
     """TF++ class weights per class, with the paper's weights beside them when given (SVG)."""
     return render(weight_figure(classes, weights, reference))
 
 
-def speed_heatmap(counts: np.ndarray, target_edges: np.ndarray, speed_edges: np.ndarray) -> bytes:
+def speed_heatmap(
+    counts: npt.NDArray[np.float64],
+    target_edges: npt.NDArray[np.float64],
+    speed_edges: npt.NDArray[np.float64],
+) -> bytes:
     """Frames per (target speed, speed) cell on a log colour scale, with the diagonal speed = target."""
     figure, ax = _figure(HALF, 3.6)
     extent = (target_edges[0], target_edges[-1], speed_edges[0], speed_edges[-1])
@@ -272,9 +309,9 @@ def speed_heatmap(counts: np.ndarray, target_edges: np.ndarray, speed_edges: np.
     return render(figure)
 
 
-def timeline(table, title: str) -> bytes:
+def timeline(table: pl.DataFrame, title: str) -> bytes:
     """A route's effective target speed and checkpoint angle over frames, with a strip of kept / dropped."""
-    figure, axes = _figure(FULL, 3.4, nrows=3, sharex=True, gridspec_kw={"height_ratios": [3, 3, 0.55]})
+    figure, axes = _figure_rows(FULL, 3.4, [3, 3, 0.55])
     frames = table["frame"].to_numpy()
     axes[0].step(frames, table["effective_target_speed"].to_numpy(), where="post", color=BLUE, linewidth=1.1)
     axes[0].set_ylabel("target speed\n(m/s, 0 = brake)")
@@ -296,16 +333,17 @@ def timeline(table, title: str) -> bytes:
     return render(figure)
 
 
-def _strip_colors(table) -> tuple[np.ndarray, list[Patch]]:
+def _strip_colors(table: pl.DataFrame) -> tuple[npt.NDArray[np.float64], list[Patch]]:
     """One RGB colour per frame index from the first to the last frame (absent frames white)."""
     frames = table["frame"].to_numpy()
     change = table["label_change"].fill_null(False).to_numpy()
     valid = table["valid"].fill_null(False).to_numpy()
-    kept = table["kept"]
-    if kept.null_count() == len(kept):
+    kept_column = table["kept"]
+    parts: list[tuple[str, str, npt.NDArray[np.bool_]]]
+    if kept_column.null_count() == len(kept_column):
         parts = [("label change", BLUE, change), ("no label change", LIGHT, ~change)]
     else:
-        kept = kept.fill_null(False).to_numpy()
+        kept = kept_column.fill_null(False).to_numpy()
         parts = [
             ("kept: label change", BLUE, kept & change),
             ("kept: other (random, ...)", ORANGE, kept & ~change),
