@@ -9,6 +9,7 @@ output already is a manifest of the same roots and format, routes whose files di
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import multiprocessing
 import os
 import signal
@@ -34,11 +35,27 @@ Progress = Callable[[int, int, int], None]
 
 
 @dataclass
+class _Counts:
+    """What the routes read so far hold (IndexSummary's counts, while the index runs)."""
+
+    routes_read: int = 0
+    routes_reused: int = 0
+    frames: int = 0
+    invalid_frames: int = 0
+    error_kinds: dict[str, int] = field(default_factory=dict)
+    empty_routes: int = 0
+    route_errors: int = 0
+    undecodable_names: int = 0
+    undecodable_routes: int = 0
+
+
+@dataclass(frozen=True)
 class IndexSummary:
-    """What `index_dataset` did: counts for the terminal summary and for tests."""
+    """What `index_dataset` did: counts for the terminal summary (`format()`) and for tests."""
 
     output: Path
-    format: str
+    #: the scanner (the manifest's `format`) that read the routes
+    scanner: str
     routes: int = 0
     routes_read: int = 0
     routes_reused: int = 0
@@ -53,6 +70,30 @@ class IndexSummary:
     undecodable_routes: int = 0
     seconds: float = 0.0
 
+    @property
+    def warning(self) -> str | None:
+        """What `datacur index` warns about once, after the summary: names that are not valid UTF-8."""
+        if not self.undecodable_names:
+            return None
+        return (
+            f"{self.undecodable_names:,} names in {self.undecodable_routes:,} routes are not valid UTF-8 "
+            "(route folders, files in sensor folders); the manifest writes such bytes as \\xHH, "
+            "datacur.disk_path(path) gives the path on disk (docs/manifest.md)"
+        )
+
+    def format(self) -> str:
+        """The summary line; every count with a thousands separator, as every command prints them."""
+        kinds = ", ".join(f"{kind} {count:,}" for kind, count in sorted(self.error_kinds.items()))
+        reused = (
+            f" ({self.routes_read:,} read, {self.routes_reused:,} unchanged)" if self.routes_reused else ""
+        )
+        return (
+            f"indexed {self.routes:,} routes{reused}, {self.frames:,} frames "
+            f"({self.invalid_frames:,} invalid{': ' + kinds if kinds else ''}); "
+            f"{self.empty_routes:,} routes without frames, {self.route_errors:,} with route errors; "
+            f"{self.seconds:.1f} s -> {self.output}"
+        )
+
 
 def available_cores() -> int:
     """Cores this process may run on (respects CPU affinity, e.g. in containers and under taskset)."""
@@ -62,7 +103,7 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def default_output(roots: Sequence[str | os.PathLike]) -> Path:
+def default_output(roots: Sequence[str | os.PathLike[str]]) -> Path:
     """`manifests/<root folder name>.parquet`, after the first root."""
     return Path("manifests") / f"{Path(roots[0]).resolve().name}.parquet"
 
@@ -118,8 +159,8 @@ def _route_slices(path: Path) -> tuple[pa.Table, dict[tuple[str, str], tuple[int
 
 
 def index_dataset(
-    roots: Sequence[str | os.PathLike],
-    output: str | os.PathLike | None = None,
+    roots: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None = None,
     fmt: str = "auto",
     workers: int | None = None,
     progress: Progress | None = None,
@@ -172,7 +213,7 @@ def index_dataset(
         for root, route_dir, route in routes
     ]
 
-    summary = IndexSummary(output=output, format=fmt, routes=len(jobs))
+    counts = _Counts()
     old_table, old_slices = None, {}
     route_infos: list[dict] = []
     workers = max(1, min(workers or available_cores(), len(jobs)))
@@ -186,15 +227,15 @@ def index_dataset(
                 start, length = old_slices.get(key, (0, 0))
                 writer.write(old_table.slice(start, length))
                 info = {**old_routes[key], **info}
-                summary.routes_reused += 1
+                counts.routes_reused += 1
             else:
                 if rows is not None:
                     writer.write(from_ipc(rows))
-                summary.routes_read += 1
+                counts.routes_read += 1
             route_infos.append(info)
-            _count(summary, info)
+            _count(counts, info)
             if progress is not None:
-                progress(done, len(jobs), summary.frames)
+                progress(done, len(jobs), counts.frames)
         parameters = {
             "roots": root_texts,
             "format": fmt,
@@ -206,16 +247,16 @@ def index_dataset(
             parameters,
             None,
             writer.rows,
-            routes_read=summary.routes_read,
-            routes_reused=summary.routes_reused,
+            routes_read=counts.routes_read,
+            routes_reused=counts.routes_reused,
             seconds=round(time.perf_counter() - started, 3),
         )
         writer.metadata = new_metadata(fmt, root_texts, scanner.fps, route_infos, [step])
-    summary.seconds = time.perf_counter() - started  # including the last row group's write
-    return summary
+    seconds = time.perf_counter() - started  # including the last row group's write
+    return IndexSummary(output, fmt, len(jobs), seconds=seconds, **dataclasses.asdict(counts))
 
 
-def _count(summary: IndexSummary, info: dict) -> None:
+def _count(summary: _Counts, info: dict) -> None:
     frames = info.get("frames") or 0
     summary.frames += frames
     summary.invalid_frames += info.get("invalid_frames") or 0

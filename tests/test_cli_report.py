@@ -7,7 +7,7 @@ from click.testing import CliRunner
 from test_report_aggregate import manifest_frame, write_test_manifest
 
 from datacur.cli import cli
-from datacur.cli.report import ProgressLine
+from datacur.cli.progress import ProgressLine
 from datacur.filtering import filter_manifest_file
 from datacur.manifest import write_manifest
 

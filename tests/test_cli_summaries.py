@@ -7,14 +7,13 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from datacur.cli import cli
-from datacur.cli.index import describe
 from datacur.indexing import IndexSummary
 
 
 def test_index_summary_separates_thousands_in_every_count():
     summary = IndexSummary(
         output=Path("m.parquet"),
-        format="pdm-lite",
+        scanner="pdm-lite",
         routes=5_000,
         routes_read=1_200,
         routes_reused=3_800,
@@ -25,7 +24,7 @@ def test_index_summary_separates_thousands_in_every_count():
         route_errors=1_003,
         seconds=1.04,
     )
-    assert describe(summary) == (
+    assert summary.format() == (
         "indexed 5,000 routes (1,200 read, 3,800 unchanged), 1,234,567 frames "
         "(1,001 invalid: bad_gzip 1,000, bad_json 1); 1,002 routes without frames, "
         "1,003 with route errors; 1.0 s -> m.parquet"

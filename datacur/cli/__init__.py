@@ -7,7 +7,7 @@ re-imports this module) does not pay for matplotlib or the other commands' libra
 from __future__ import annotations
 
 import importlib
-import sys
+from typing import Any
 
 import click
 
@@ -37,9 +37,10 @@ class _Group(click.Group):
         if name not in COMMANDS:
             return None
         module, function = COMMANDS[name]
-        return getattr(importlib.import_module(module), function)
+        command: click.Command = getattr(importlib.import_module(module), function)
+        return command
 
-    def invoke(self, ctx: click.Context):
+    def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
         except DatacurError as error:
@@ -61,4 +62,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -12,6 +12,7 @@ from typing import Any, TypeVar
 import click
 from click.core import ParameterSource
 
+from datacur.errors import DatacurError
 from datacur.params import Param
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -103,3 +104,31 @@ def usage_errors(hint: str | None, *errors: type[Exception]) -> Iterator[None]:
         if hint is None:
             raise click.UsageError(str(error)) from None
         raise click.BadParameter(str(error), param_hint=hint) from None
+
+
+class PluginChoice(click.ParamType[str, Any]):
+    """An installed plugin name of `group` (or one of `also`, e.g. `auto`); an unknown name is a
+    usage error with a did-you-mean."""
+
+    def __init__(self, group: str, name: str, also: tuple[str, ...] = ()):
+        self.group, self.name, self.also = group, name, also
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> str:
+        from datacur.plugins import plugin_names, unknown_plugin_message
+
+        if value in self.also or value in plugin_names(self.group):
+            return str(value)
+        self.fail(unknown_plugin_message(self.group, value), param, ctx)
+
+
+def parsed(parse: Callable[[Any], Any]) -> Callable[[click.Context, click.Parameter, Any], Any]:
+    """A click callback: the option's value through the library's `parse`, whose errors
+    (DatacurError, ValueError) are invalid values of the option (exit 2)."""
+
+    def callback(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+        try:
+            return parse(value)
+        except (DatacurError, ValueError) as error:
+            raise click.BadParameter(str(error)) from None
+
+    return callback

@@ -1,10 +1,13 @@
-"""Progress bars on stderr that stay quiet when stderr is not a terminal or with --quiet."""
+"""Progress on stderr (a bar, or one line rewritten in place) that stays quiet when stderr is not a
+terminal or with --quiet."""
 
 from __future__ import annotations
 
 import sys
 import time
+from typing import NoReturn
 
+import click
 from tqdm import tqdm
 
 
@@ -14,7 +17,7 @@ class RouteProgress:
     def __init__(self, quiet: bool = False, unit: str = "route"):
         self.enabled = not quiet and sys.stderr.isatty()
         self.unit = unit
-        self.bar: tqdm | None = None
+        self.bar: tqdm[NoReturn] | None = None
         self.started = time.perf_counter()
 
     def __call__(self, done: int, total: int, frames: int) -> None:
@@ -29,3 +32,34 @@ class RouteProgress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+    def __enter__(self) -> RouteProgress:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+class ProgressLine:
+    """One line on stderr, rewritten in place for each step; silent when stderr is not a terminal."""
+
+    def __init__(self, command: str = "report") -> None:
+        self.enabled = sys.stderr.isatty()
+        self.command = command
+        self.width = 0
+
+    def __call__(self, step: str) -> None:
+        if self.enabled:
+            text = f"{self.command}: {step}..."
+            click.echo(f"\r{text:<{self.width}}", nl=False, err=True)
+            self.width = max(self.width, len(text))
+
+    def close(self) -> None:
+        if self.enabled and self.width:
+            click.echo(f"\r{'':<{self.width}}\r", nl=False, err=True)
+
+    def __enter__(self) -> ProgressLine:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()

@@ -3,34 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
-from datacur.synth import ALL_FOLDERS, DEFAULT_FRAMES, synthesize
+from datacur.cli.options import parsed
+from datacur.synth import DEFAULT_FRAMES, parse_sensors, synthesize
 
-SENSOR_CHOICES = [folder for folder in ALL_FOLDERS if folder != "measurements"]
-
-
-def _sensors(ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, ...] | None:
-    """'all' -> None (every folder), 'none' -> (), else a comma-separated list of folder names."""
-    if value == "all":
-        return None
-    if value == "none":
-        return ()
-    names = tuple(name.strip() for name in value.split(",") if name.strip())
-    unknown = [name for name in names if name not in SENSOR_CHOICES]
-    if unknown or not names:
-        raise click.BadParameter(
-            f"unknown folder(s) {unknown}; use 'all', 'none' or some of: {', '.join(SENSOR_CHOICES)}"
-        )
-    return names
+COUNT = click.IntRange(min=1)
 
 
 @click.command("synth")
 @click.argument("out_dir", type=click.Path(path_type=Path))
-@click.option(
-    "--routes", type=click.IntRange(min=1), default=20, show_default=True, help="Route folders to write."
-)
+@click.option("--routes", type=COUNT, default=20, show_default=True, help="Route folders to write.")
 @click.option(
     "--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Same seed, same bytes."
 )
@@ -39,7 +24,7 @@ def _sensors(ctx: click.Context, param: click.Parameter, value: str) -> tuple[st
 )
 @click.option(
     "--frames",
-    type=(click.IntRange(min=1), click.IntRange(min=1)),
+    type=(COUNT, COUNT),
     default=DEFAULT_FRAMES,
     show_default=True,
     metavar="MIN MAX",
@@ -49,7 +34,7 @@ def _sensors(ctx: click.Context, param: click.Parameter, value: str) -> tuple[st
     "--sensors",
     default="all",
     show_default=True,
-    callback=_sensors,
+    callback=parsed(parse_sensors),
     help="Folders to write besides measurements/: 'all', 'none' or a comma-separated list (e.g. boxes,rgb).",
 )
 @click.option(
@@ -59,21 +44,12 @@ def _sensors(ctx: click.Context, param: click.Parameter, value: str) -> tuple[st
     show_default=True,
     help="Fraction of routes one folder level deeper (<root>/<set>/<Scenario>/<route>).",
 )
-def synth_command(
-    out_dir: Path,
-    routes: int,
-    seed: int,
-    faults: bool,
-    frames: tuple[int, int],
-    sensors: tuple[str, ...] | None,
-    nested: float,
-) -> None:
+def synth_command(out_dir: Path, frames: tuple[int, int], **options: Any) -> None:
     """Write a synthetic PDM-Lite dataset of ROUTES route folders into OUT_DIR (new or empty)."""
     if frames[0] > frames[1]:
         raise click.BadParameter(
             f"MIN must not exceed MAX, got {frames[0]} {frames[1]}", param_hint="--frames"
         )
-    summary = synthesize(
-        out_dir, routes=routes, seed=seed, faults=faults, frames=frames, sensors=sensors, nested=nested
-    )
-    click.echo(summary.line())
+    click.echo(
+        synthesize(out_dir, frames=frames, **options).format()
+    )  # routes, seed, faults, sensors, nested

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import polars as pl
 import pyarrow.parquet as pq
@@ -24,6 +25,7 @@ from datacur.manifest import read_manifest, read_metadata, require_columns, requ
 from datacur.report import aggregate, changes, filter_sections, sections
 from datacur.report.context import Context
 from datacur.report.html import page
+from datacur.schema import INFRACTION_KINDS
 
 __all__ = ["ReportSummary", "default_output", "write_report"]
 
@@ -41,7 +43,7 @@ OPTIONAL = (
     "route_score",
     "route_completion",
     "num_infractions",
-    *(f"infractions_{kind}" for kind in aggregate.INFRACTION_KINDS),
+    *(f"infractions_{kind}" for kind in INFRACTION_KINDS),
     *aggregate.FLAG_COLUMNS,
     "measurements_path",
     "keep_reason",
@@ -53,7 +55,7 @@ OPTIONAL = (
 Progress = Callable[[str], None]
 
 
-@dataclass
+@dataclass(frozen=True)
 class ReportSummary:
     """What `write_report` wrote: the file, its size, what it covers, how long it took.
 
@@ -68,14 +70,22 @@ class ReportSummary:
     sections: list[str] = field(default_factory=list)
     seconds: float = 0.0
 
+    def format(self) -> str:
+        """The line `datacur report` prints when the report is written."""
+        compared = f" against {self.compared_frames:,} kept" if self.compared_frames is not None else ""
+        return (
+            f"wrote {self.path} ({self.bytes / 1e6:.2f} MB): {self.frames:,} frames{compared}, "
+            f"{len(self.sections)} sections ({', '.join(self.sections)}) in {self.seconds:.1f} s"
+        )
 
-def default_output(manifest_path: str | os.PathLike) -> Path:
+
+def default_output(manifest_path: str | os.PathLike[str]) -> Path:
     """`<manifest stem>.report.html` beside the manifest."""
     path = Path(manifest_path)
     return path.with_name(f"{path.stem}.report.html")
 
 
-def load(path: str | os.PathLike) -> tuple[pl.DataFrame, dict]:
+def load(path: str | os.PathLike[str]) -> tuple[pl.DataFrame, dict[str, Any]]:
     """The columns of a manifest the report reads, and its metadata; ManifestError if unusable."""
     metadata = read_metadata(path)
     names = pq.read_schema(path).names
@@ -87,10 +97,10 @@ def load(path: str | os.PathLike) -> tuple[pl.DataFrame, dict]:
     return frame.with_columns(pl.col("valid").fill_null(False)), metadata
 
 
-def label_change_parameters(metadata: dict | None) -> dict:
+def label_change_parameters(metadata: dict[str, Any] | None) -> dict[str, Any]:
     """The label-change test's parameters of the last filter step in `metadata`'s lineage, else the
     filter's defaults (datacur.filters.label_change.label_test_parameters)."""
-    given: dict = {}
+    given: dict[str, Any] = {}
     step = changes.filter_step(metadata) or {}
     for entry in (step.get("parameters") or {}).get("filters") or []:
         if isinstance(entry, dict) and entry.get("name") == label_change_filter.FILTER.name:
@@ -98,7 +108,7 @@ def label_change_parameters(metadata: dict | None) -> dict:
     return label_change_filter.label_test_parameters(given)
 
 
-def _label_changes(frame: pl.DataFrame, parameters: dict) -> tuple[pl.Series | None, str]:
+def _label_changes(frame: pl.DataFrame, parameters: dict[str, Any]) -> tuple[pl.Series | None, str]:
     """The label-change flags of `frame` and a sentence saying where they come from."""
     kind = aggregate.manifest_kind(frame)
     if kind == "filtered":
@@ -123,7 +133,9 @@ def _label_changes(frame: pl.DataFrame, parameters: dict) -> tuple[pl.Series | N
 
 
 def build_context(
-    path: str | os.PathLike, compare_path: str | os.PathLike | None = None, progress: Progress | None = None
+    path: str | os.PathLike[str],
+    compare_path: str | os.PathLike[str] | None = None,
+    progress: Progress | None = None,
 ) -> Context:
     """Load the manifest(s) and compute the values several sections share."""
     say = progress or (lambda _message: None)
@@ -180,9 +192,9 @@ def render_report(ctx: Context, progress: Progress | None = None) -> tuple[str, 
 
 
 def write_report(
-    manifest_path: str | os.PathLike,
-    out_path: str | os.PathLike,
-    compare_path: str | os.PathLike | None = None,
+    manifest_path: str | os.PathLike[str],
+    out_path: str | os.PathLike[str],
+    compare_path: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
 ) -> ReportSummary:
     """Write the HTML report of `manifest_path` (compared with `compare_path` if given) to `out_path`.

@@ -7,6 +7,7 @@ datacur.filters.label_change so the report shows exactly what the filter decides
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import polars as pl
@@ -35,7 +36,7 @@ def checkpoint_angle(checkpoint: int = TIMELINE_CHECKPOINT, dtype: pl.DataType |
     return pl.arctan2(y, x).degrees().alias("checkpoint_angle")
 
 
-def example_routes(frame: pl.DataFrame, count: int = 3) -> list[dict]:
+def example_routes(frame: pl.DataFrame, count: int = 3) -> list[dict[str, Any]]:
     """Up to `count` routes to draw timelines for: the longest valid route of each of the biggest scenarios."""
     keys = _keys(frame)
     lengths = (
@@ -50,7 +51,7 @@ def example_routes(frame: pl.DataFrame, count: int = 3) -> list[dict]:
 
 def timeline(
     frame: pl.DataFrame,
-    route: dict,
+    route: dict[str, Any],
     label_change: pl.Series,
     kept: pl.Series | None,
     brake_as_zero: bool = label_change_filter.DEFAULTS["brake_as_zero"],
@@ -118,7 +119,7 @@ _POLICY_COLUMNS = {
 }
 
 
-def drop_reasons(base: pl.DataFrame, other: pl.DataFrame, metadata: dict | None) -> pl.Series:
+def drop_reasons(base: pl.DataFrame, other: pl.DataFrame, metadata: dict[str, Any] | None) -> pl.Series:
     """For each row of `base`: why `other` does not keep it ("route-policy (failed_status)", ...), null
     when it does.
 
@@ -148,11 +149,12 @@ def drop_reasons(base: pl.DataFrame, other: pl.DataFrame, metadata: dict | None)
     )
 
 
-def _inferred_reason(base: pl.DataFrame, metadata: dict | None) -> pl.Expr:
+def _inferred_reason(base: pl.DataFrame, metadata: dict[str, Any] | None) -> pl.Expr:
     """The filter lineage's valid and route-policy steps re-applied to `base`, first match wins."""
     entries = ((filter_step(metadata) or {}).get("parameters") or {}).get("filters") or []
     named = [e for e in entries if isinstance(e, dict) and isinstance(e.get("name"), str)]
-    parts, others = [], []
+    parts: list[pl.Expr] = []
+    others: list[str] = []
     for entry in named:
         policy = (entry.get("params") or {}).get("policy", "tfpp")
         if entry["name"] == "valid":
@@ -227,13 +229,13 @@ def keep_reasons(frame: pl.DataFrame) -> pl.DataFrame:
     )
 
 
-def filter_step(metadata: dict | None) -> dict | None:
+def filter_step(metadata: dict[str, Any] | None) -> dict[str, Any] | None:
     """The last `filter` step of a manifest's lineage, or None."""
     steps = [s for s in (metadata or {}).get("lineage") or [] if s.get("command") == "filter"]
     return steps[-1] if steps else None
 
 
-def waterfall(metadata: dict | None) -> pl.DataFrame | None:
+def waterfall(metadata: dict[str, Any] | None) -> pl.DataFrame | None:
     """Filter steps of the last filter in a manifest's lineage: step, rows_in, dropped, rows_out, why.
 
     Reads the lineage step's `steps` (a list of {name, rows_in, dropped, reasons}); without them,

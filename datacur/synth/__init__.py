@@ -26,9 +26,11 @@ __all__ = [
     "ALL_FOLDERS",
     "DEFAULT_FRAMES",
     "FAULT_KINDS",
+    "SENSOR_FOLDERS",
     "Fault",
     "SynthRoute",
     "SynthSummary",
+    "parse_sensors",
     "synthesize",
 ]
 
@@ -73,12 +75,32 @@ class SynthSummary:
     def fault_kinds(self) -> set[str]:
         return {fault.kind for fault in self.faults}
 
-    def line(self) -> str:
+    def format(self) -> str:
         """A one-line account, as `datacur synth` prints it."""
         return (
             f"wrote {len(self.routes):,} routes, {self.frames:,} frames, {len(self.faults):,} faults "
             f"to {self.root} in {self.seconds:.1f}s"
         )
+
+
+#: The folders `sensors` may name (every folder besides measurements/, which is always written).
+SENSOR_FOLDERS = tuple(folder for folder in ALL_FOLDERS if folder != "measurements")
+
+
+def parse_sensors(text: str) -> tuple[str, ...] | None:
+    """`--sensors` as `synthesize` takes it: 'all' -> None (every folder), 'none' -> (), else a
+    comma-separated list of SENSOR_FOLDERS. DatacurError naming the choices for anything else."""
+    if text == "all":
+        return None
+    if text == "none":
+        return ()
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    unknown = [name for name in names if name not in SENSOR_FOLDERS]
+    if unknown or not names:
+        raise DatacurError(
+            f"unknown folder(s) {unknown}; use 'all', 'none' or some of: {', '.join(SENSOR_FOLDERS)}"
+        )
+    return names
 
 
 def _check(routes: int, seed: int, frames: tuple[int, int], nested: float, folders: Sequence[str]) -> None:

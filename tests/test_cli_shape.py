@@ -1,0 +1,69 @@
+"""One command shape: every command parses options, calls one library verb and prints the verb's
+`format()`; the output option has one name, and each command module stays small."""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+import pytest
+
+from datacur.cli import COMMANDS
+from datacur.errors import DatacurError
+from datacur.indexing import IndexSummary
+from datacur.report import ReportSummary
+from datacur.synth import SENSOR_FOLDERS, SynthSummary, parse_sensors
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def command(name: str):
+    module, function = COMMANDS[name]
+    return getattr(importlib.import_module(module), function)
+
+
+@pytest.mark.parametrize("name", ["index", "filter", "weights", "report", "split"])
+def test_the_output_option_is_dash_o_output(name):
+    outputs = [p for p in command(name).params if p.name == "output"]
+    assert len(outputs) == 1 and outputs[0].opts == ["-o", "--output"]
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_each_command_module_is_well_under_60_lines(name):
+    path = ROOT / (COMMANDS[name][0].replace(".", "/") + ".py")
+    assert len(path.read_text().splitlines()) < 60, path
+
+
+def test_report_summary_format_is_the_printed_line():
+    summary = ReportSummary(Path("r.html"), 1_250_000, 10_181, 3_260, ["Overview", "Routes"], 2.04)
+    assert summary.format() == (
+        "wrote r.html (1.25 MB): 10,181 frames against 3,260 kept, 2 sections (Overview, Routes) in 2.0 s"
+    )
+    alone = ReportSummary(Path("r.html"), 2_000, 5, None, ["Overview"], 0.0)
+    assert alone.format() == "wrote r.html (0.00 MB): 5 frames, 1 sections (Overview) in 0.0 s"
+
+
+def test_index_summary_warns_about_undecodable_names_only_when_there_are_some():
+    summary = IndexSummary(
+        Path("m.parquet"), "pdm-lite", routes=3, undecodable_names=1_200, undecodable_routes=2
+    )
+    assert summary.warning is not None
+    assert summary.warning.startswith("1,200 names in 2 routes are not valid UTF-8")
+    assert IndexSummary(Path("m.parquet"), "pdm-lite").warning is None
+
+
+def test_summaries_are_frozen():
+    summary = SynthSummary(Path("out"), 0, [], [])
+    assert summary.format() == "wrote 0 routes, 0 frames, 0 faults to out in 0.0s"
+    for frozen in (summary, IndexSummary(Path("m"), "x"), ReportSummary(Path("r"), 0, 0, None)):
+        with pytest.raises(AttributeError):
+            frozen.seconds = 1.0
+
+
+def test_parse_sensors():
+    assert parse_sensors("all") is None and parse_sensors("none") == ()
+    assert parse_sensors(" boxes, rgb ") == ("boxes", "rgb")
+    assert "measurements" not in SENSOR_FOLDERS
+    for bad in ("measurements", "rgb,radar", ","):
+        with pytest.raises(DatacurError, match="use 'all', 'none' or some of: "):
+            parse_sensors(bad)
