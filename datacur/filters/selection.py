@@ -24,11 +24,11 @@ MAX_LISTED = 40
 
 
 def _selection(name: str, column: str, kind: str, noun: str, plural: str) -> Filter:
-    def validate(params: dict) -> None:
+    def validate(params: dict[str, Any]) -> None:
         if not params["include"] and not params["exclude"]:
             raise PluginError(f"filter {name!r} needs include= or exclude= (a list of {plural})")
 
-    def apply(frame: pl.DataFrame, params: dict, seed: int) -> FilterResult:
+    def apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResult:
         include, exclude = params["include"], params["exclude"]
         if params["strict"] and frame.height:
             check_known(
