@@ -1,7 +1,7 @@
 import pytest
 from click.testing import CliRunner
 from conftest import check_manifest
-from pdm_routes import results, write_route
+from factories import results, write_route
 
 from datacur.cli import cli
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from pdm_routes import results, write_route
+from factories import results, write_route
 
 from datacur.cli import cli
 

@@ -296,7 +296,7 @@ def test_indexed_synthetic_dataset(make_dataset, tmp_path):
 
 def test_indexed_pdm_lite_routes(tmp_path):
     """End to end through the real scanner: hand-built route folders with known labels."""
-    from pdm_routes import results, write_route
+    from factories import results, write_route
 
     from datacur.indexing import index_dataset
 

@@ -9,9 +9,9 @@ import re
 
 import polars as pl
 from conftest import check_manifest
+from factories import sample_measurements
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from pdm_routes import sample_measurements
 
 from datacur.indexing import index_dataset
 from datacur.manifest import disk_path, read_manifest, read_metadata

@@ -3,7 +3,7 @@ import os
 import polars as pl
 import pytest
 from conftest import check_manifest
-from pdm_routes import results, write_json_gz, write_route
+from factories import results, write_json_gz, write_route
 
 from datacur.errors import OutputError, ScanError
 from datacur.indexing import default_output, detect_format, index_dataset

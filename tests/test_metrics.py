@@ -8,7 +8,7 @@ from pathlib import Path
 
 import polars as pl
 import pytest
-from pdm_routes import results, write_route
+from factories import results, write_route
 
 import datacur
 from datacur.errors import DatacurError

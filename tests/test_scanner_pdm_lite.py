@@ -5,9 +5,9 @@ import os
 from pathlib import Path
 
 import pytest
+from factories import results, sample_measurements, write_json_gz, write_route
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
-from pdm_routes import results, sample_measurements, write_json_gz, write_route
 
 from datacur.scanners.pdm_lite import SCANNER
 from datacur.scanners.pdm_lite_schema import pdm_lite_schema
