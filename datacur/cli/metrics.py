@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from datacur.cli.options import usage_errors
 from datacur.metrics import FORMULAS, GROUPINGS, MetricsError, check_options, compute_metrics
 
 
@@ -33,9 +34,7 @@ def metrics_command(
     inputs: tuple[Path, ...], by: str, penalty_scale: float, formula: str, as_json: bool
 ) -> None:
     """Score INPUT... (dataset roots, manifests, leaderboard checkpoint JSON or Bench2Drive merged.json)."""
-    try:
+    with usage_errors("--penalty-scale", MetricsError):
         check_options(by, penalty_scale, formula)
-    except MetricsError as error:
-        raise click.BadParameter(str(error), param_hint="--penalty-scale") from None
     result = compute_metrics(inputs, by=by, penalty_scale=penalty_scale, formula=formula)
     click.echo(result.to_json() if as_json else result.format())

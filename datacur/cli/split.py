@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from datacur.cli.options import Number
+from datacur.cli.options import Number, output_option, usage_errors
 from datacur.splits import GROUPS, UnknownGroupError, split_manifest_file
 
 
@@ -22,12 +22,7 @@ from datacur.splits import GROUPS, UnknownGroupError, split_manifest_file
 @click.option(
     "--seed", type=click.IntRange(0), default=0, show_default=True, help="Seed of --val-fraction's hash."
 )
-@click.option(
-    "-o",
-    "--output",
-    type=click.Path(path_type=Path),
-    help="Output manifest [default: <input stem>.split.parquet beside the input].",
-)
+@output_option("Output manifest [default: <input stem>.split.parquet beside the input].")
 def split_command(
     manifest: Path, by: str, val: tuple[str, ...], val_fraction: float | None, seed: int, output: Path | None
 ) -> None:
@@ -36,8 +31,6 @@ def split_command(
         raise click.UsageError(
             "give either --val (one or more groups) or --val-fraction, not both or neither"
         )
-    try:
+    with usage_errors("'--val'", UnknownGroupError):
         result = split_manifest_file(manifest, output, by, list(val) if val else None, val_fraction, seed)
-    except UnknownGroupError as error:
-        raise click.BadParameter(str(error), param_hint="'--val'") from None
     click.echo(result.format())
