@@ -47,6 +47,7 @@ test-torch:
 lint: install
 	$(BIN)/ruff check datacur tests bench
 	$(BIN)/ruff format --check datacur tests bench
+	$(BIN)/mypy
 
 format: install
 	$(BIN)/ruff format datacur tests bench

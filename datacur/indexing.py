@@ -14,9 +14,10 @@ import multiprocessing
 import os
 import signal
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -119,7 +120,7 @@ def detect_format(root: Path) -> str:
     )
 
 
-def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Schema) -> dict | None:
+def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Schema) -> dict[str, Any] | None:
     """The metadata of `output` if it is a manifest we can reuse routes from, else None."""
     if not output.is_file():
         return None
@@ -171,25 +172,25 @@ def index_dataset(
     relative `*_path` columns resolve from any working folder (datacur.manifest.path_expr).
     """
     started = time.perf_counter()
-    roots = [os.path.abspath(os.fsdecode(root)) for root in roots]
-    if not roots:
+    absolute = [os.path.abspath(os.fsdecode(root)) for root in roots]
+    if not absolute:
         raise ScanError("give at least one dataset root")
-    for root in roots:
+    for root in absolute:
         if not Path(root).is_dir():
             raise ScanError(f"{manifest_text(root)}: not a folder")
-    output = Path(output) if output is not None else default_output(roots)
+    output = Path(output) if output is not None else default_output(absolute)
     check_replaceable(output)  # before the scan, not after it
     if fmt == "auto":
-        fmt = detect_format(Path(roots[0]))
+        fmt = detect_format(Path(absolute[0]))
     scanner: Scanner = load_plugin(SCANNERS, fmt)
     schema = scanner.schema()
 
     # Paths as the manifest writes them (valid UTF-8, walk.manifest_text) key the routes; the
     # scanner gets the file-system paths.
-    texts = {root: manifest_text(root) for root in roots}
+    texts = {root: manifest_text(root) for root in absolute}
     routes: list[tuple[str, str, str]] = []  # (root, route folder, route relative to the root)
     seen: dict[str, str] = {}
-    for root in roots:
+    for root in absolute:
         found = scanner.find_routes(Path(root))
         if not found:
             raise ScanError(f"{texts[root]}: no {fmt} route folders found; check the path or the --format")
@@ -202,7 +203,7 @@ def index_dataset(
             seen[route] = texts[root]
             routes.append((root, str(route_dir), route))
 
-    root_texts = [texts[root] for root in roots]
+    root_texts = [texts[root] for root in absolute]
     previous = _previous_manifest(output, fmt, root_texts, schema)
     old_routes = {(r.get("root"), r["route"]): r for r in (previous or {}).get("routes", [])}
     if type(scanner).__module__.startswith("datacur."):
@@ -214,8 +215,9 @@ def index_dataset(
     ]
 
     counts = _Counts()
-    old_table, old_slices = None, {}
-    route_infos: list[dict] = []
+    old_table: pa.Table | None = None
+    old_slices: dict[tuple[str, str], tuple[int, int]] = {}
+    route_infos: list[dict[str, Any]] = []
     workers = max(1, min(workers or available_cores(), len(jobs)))
     with ManifestWriter(output, schema) as writer:
         for done, (kind, rows, info) in enumerate(_run(jobs, workers), start=1):
@@ -256,7 +258,7 @@ def index_dataset(
     return IndexSummary(output, fmt, len(jobs), seconds=seconds, **dataclasses.asdict(counts))
 
 
-def _count(summary: _Counts, info: dict) -> None:
+def _count(summary: _Counts, info: dict[str, Any]) -> None:
     frames = info.get("frames") or 0
     summary.frames += frames
     summary.invalid_frames += info.get("invalid_frames") or 0
@@ -270,7 +272,7 @@ def _count(summary: _Counts, info: dict) -> None:
 
 
 @contextlib.contextmanager
-def _interrupts_held():
+def _interrupts_held() -> Iterator[None]:
     """Hold back Ctrl-C while worker processes are spawned; deliver it afterwards.
 
     Workers are spawned from this thread with SIGINT blocked, and inherit the block through fork
@@ -304,7 +306,9 @@ def _interrupts_held():
             signal.raise_signal(signal.SIGINT)
 
 
-def _run(jobs: list, workers: int):
+def _run(
+    jobs: list[tuple[Scanner, str, str, str | None]], workers: int
+) -> Iterator[tuple[str, bytes | None, dict[str, Any]]]:
     """Results of `scan_task` over `jobs`, in order; in this process when workers == 1."""
     if workers == 1:
         yield from map(scan_task, jobs)

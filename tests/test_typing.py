@@ -1,4 +1,4 @@
-"""Static typing: the modules already strict-clean stay so, and `datacur`'s lazy API is typed."""
+"""Static typing: the package is mypy-strict clean, and `datacur`'s lazy API is typed."""
 
 from __future__ import annotations
 
@@ -11,91 +11,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: Modules that pass `mypy --strict` (pyproject.toml's [tool.mypy]); issue 9 extends the list.
-STRICT_CLEAN = (
-    "datacur/__init__.py",
-    "datacur/__main__.py",
-    "datacur/analyzers/__init__.py",
-    "datacur/analyzers/base.py",
-    "datacur/analyzers/class_frequency.py",
-    "datacur/analyzers/effective_number.py",
-    "datacur/analyzers/inverse_sqrt.py",
-    "datacur/analyzers/sample_weights.py",
-    "datacur/analyzers/soft_class_frequency.py",
-    "datacur/analyzers/two_hot_histogram.py",
-    "datacur/atomic.py",
-    "datacur/class_weights.py",
-    "datacur/cli/__init__.py",
-    "datacur/cli/filter.py",
-    "datacur/cli/index.py",
-    "datacur/cli/metrics.py",
-    "datacur/cli/options.py",
-    "datacur/cli/overlap.py",
-    "datacur/cli/progress.py",
-    "datacur/cli/report.py",
-    "datacur/cli/split.py",
-    "datacur/cli/synth.py",
-    "datacur/cli/weights.py",
-    "datacur/contract.py",
-    "datacur/errors.py",
-    "datacur/filtering.py",
-    "datacur/labels.py",
-    "datacur/manifest.py",
-    "datacur/metrics/__init__.py",
-    "datacur/metrics/result.py",
-    "datacur/metrics/scoring.py",
-    "datacur/metrics/sources.py",
-    "datacur/params.py",
-    "datacur/plugins.py",
-    "datacur/report/__init__.py",
-    "datacur/report/aggregate.py",
-    "datacur/report/changes.py",
-    "datacur/report/context.py",
-    "datacur/report/filter_sections.py",
-    "datacur/report/html.py",
-    "datacur/report/plots.py",
-    "datacur/report/sections.py",
-    "datacur/schema.py",
-    "datacur/splits.py",
-    "datacur/weighting.py",
-    "datacur/filters/base.py",
-    "datacur/filters/hashing.py",
-    "datacur/filters/label_change.py",
-    "datacur/filters/route_policy.py",
-    "datacur/filters/skip_first.py",
-    "datacur/filters/stride.py",
-    "datacur/filters/valid.py",
-    "datacur/scanners/bench2drive.py",
-    "datacur/scanners/columns.py",
-    "datacur/scanners/__init__.py",
-    "datacur/scanners/pdm_lite_schema.py",
-    "datacur/scanners/pdm_lite.py",
-    "datacur/scanners/reading.py",
-    "datacur/scanners/walk.py",
-    "datacur/scanners/worker.py",
-    "datacur/synth/__init__.py",
-    "datacur/synth/faults.py",
-    "datacur/synth/motion.py",
-    "datacur/synth/records.py",
-    "datacur/synth/results.py",
-    "datacur/synth/road.py",
-    "datacur/synth/routes.py",
-    "datacur/synth/writing.py",
-    "datacur/training/__init__.py",
-    "datacur/training/dataset.py",
-    "datacur/training/sampler.py",
-)
 
-
-def test_strict_clean_modules_pass_mypy() -> None:
+def test_the_package_passes_mypy_strict() -> None:
+    """The whole package is strict-clean (`make lint` runs the same check in CI)."""
     pytest.importorskip("mypy", reason="mypy is in the dev extra")
-    # follow-imports=silent: errors in imported modules not yet on the list are not reported
-    result = subprocess.run(
-        [sys.executable, "-m", "mypy", "--follow-imports=silent", *STRICT_CLEAN],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    )
+    result = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 
 
