@@ -7,7 +7,7 @@ The public API is re-exported here lazily, so `import datacur` stays cheap::
 
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from datacur._version import __version__
 
 _API = {
     "read_manifest": "datacur.manifest",

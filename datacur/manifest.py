@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from datacur import __version__
+from datacur._version import __version__
 from datacur.atomic import atomic_path, check_output_file
 from datacur.errors import ManifestError, OutputError
 from datacur.scanners.walk import disk_path  # noqa: F401  (re-exported: datacur.disk_path)

@@ -11,7 +11,7 @@ from typing import Any
 
 import click
 
-from datacur import __version__
+from datacur._version import __version__
 from datacur.errors import DatacurError
 
 #: command name -> (module, function) of its click command.

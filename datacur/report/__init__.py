@@ -18,7 +18,7 @@ from typing import Any
 import polars as pl
 import pyarrow.parquet as pq
 
-from datacur import __version__
+from datacur._version import __version__
 from datacur.atomic import check_output_file, write_bytes_atomically
 from datacur.filters import label_change as label_change_filter
 from datacur.manifest import read_manifest, read_metadata, require_columns, require_rows

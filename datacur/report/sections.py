@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import polars as pl
 
-from datacur import __version__
+from datacur._version import __version__
 from datacur.errors import DatacurError
 from datacur.filters.route_policy import policy_reason
 from datacur.labels import SPEED_CLASSES
