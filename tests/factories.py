@@ -214,3 +214,21 @@ def results(status: str = "Perfect", score: float = 100.0, **infractions: int) -
         "scores": {"score_route": 100.0, "score_penalty": score / 100, "score_composed": score},
         "meta": {"route_length": 100.0, "duration_game": 60.0, "duration_system": 120.0},
     }
+
+
+# --- indexed manifests on disk ----------------------------------------------------------------------
+
+
+def docs_manifests(tmp_path_factory, name: str = "docs") -> dict[str, Path]:
+    """A small synthetic dataset, its manifest and its filtered manifest, as the docs' examples use
+    them: {"RAW": manifest, "FILTERED": filtered manifest, "ROOT": dataset root}."""
+    from datacur.filtering import filter_manifest_file
+    from datacur.indexing import index_dataset
+    from datacur.synth import synthesize
+
+    root = tmp_path_factory.mktemp(name) / "data"
+    synthesize(root, routes=6, seed=1, faults=True, frames=(30, 60), sensors=("rgb", "lidar"))
+    raw = root.parent / "raw.parquet"
+    index_dataset([root], raw, workers=1)
+    filtered, _ = filter_manifest_file(raw, root.parent / "filtered.parquet")
+    return {"RAW": raw, "FILTERED": Path(filtered), "ROOT": root}
