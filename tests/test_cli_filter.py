@@ -243,7 +243,7 @@ def test_list_filters():
         (["--skip-first", "-2"], "--skip-first"),
         (["--route-policy", "best"], "--route-policy"),
         (["--filter", "lable-change"], "Did you mean 'label-change'?"),
-        (["--filter", "nothing"], "Known filters: label-change, repetitions, route-policy"),
+        (["--filter", "nothing"], "Known filters: drivelm-keyframes, drivelm-routes, "),
         (["--filter", "label-change:speed=1"], "has no parameter 'speed'"),
         (["--filter", "label-change:keep_random=2"], "above the maximum"),
         (["--filter", "label-change:angle_threshold=abc"], "expected a number"),

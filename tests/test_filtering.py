@@ -161,7 +161,7 @@ def test_build_chain_entries():
     assert build_chain(steps) == steps
     with pytest.raises(PluginError, match="Did you mean 'label-change'"):
         build_chain(["lable-change"])
-    with pytest.raises(PluginError, match="Known filters: label-change, repetitions"):
+    with pytest.raises(PluginError, match="Known filters: drivelm-keyframes, drivelm-routes, "):
         build_chain(["nothing"])
     with pytest.raises(PluginError, match="bad filter"):
         build_chain([42])
