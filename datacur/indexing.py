@@ -26,6 +26,7 @@ import pyarrow.parquet as pq
 
 from datacur.errors import ManifestError, ScanError
 from datacur.manifest import ManifestWriter, check_replaceable, lineage_step, new_metadata, read_metadata
+from datacur.params import parse_params, parse_spec
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text
@@ -120,6 +121,22 @@ def detect_format(root: Path) -> str:
     )
 
 
+def configured_scanner(
+    scanner: Scanner, raw: dict[str, Any], roots: Sequence[str]
+) -> tuple[Scanner, dict[str, Any]]:
+    """The scanner to run and its parsed parameters (datacur.params; a PluginError names a bad one).
+
+    A scanner with a `configure(params, roots)` method returns a configured copy from it (it must
+    stay picklable: it travels to the workers); one without it gets no parameters.
+    """
+    params = parse_params(scanner.params, raw, scanner.name, kind="scanner")
+    configure = getattr(scanner, "configure", None)
+    if configure is None:
+        return scanner, {}
+    configured: Scanner = configure(params, [Path(root) for root in roots])
+    return configured, params if raw else {}
+
+
 def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Schema) -> dict[str, Any] | None:
     """The metadata of `output` if it is a manifest we can reuse routes from, else None."""
     if not output.is_file():
@@ -165,11 +182,14 @@ def index_dataset(
     fmt: str = "auto",
     workers: int | None = None,
     progress: Progress | None = None,
+    scanner_params: dict[str, Any] | None = None,
 ) -> IndexSummary:
     """Index the route folders under `roots` into one manifest at `output`; returns a summary.
 
     The manifest records each root as an absolute path (the `root` column and metadata), so its
     relative `*_path` columns resolve from any working folder (datacur.manifest.path_expr).
+    `fmt` may carry the scanner's parameters (`roach:stats=FILE`, as `--filter NAME:k=v`), and
+    `scanner_params` gives them from Python (over those of the spec); see `configured_scanner`.
     """
     started = time.perf_counter()
     absolute = [os.path.abspath(os.fsdecode(root)) for root in roots]
@@ -180,9 +200,11 @@ def index_dataset(
             raise ScanError(f"{manifest_text(root)}: not a folder")
     output = Path(output) if output is not None else default_output(absolute)
     check_replaceable(output)  # before the scan, not after it
+    fmt, raw_params = parse_spec(fmt, "scanner")
+    raw_params.update(scanner_params or {})
     if fmt == "auto":
         fmt = detect_format(Path(absolute[0]))
-    scanner: Scanner = load_plugin(SCANNERS, fmt)
+    scanner, params = configured_scanner(load_plugin(SCANNERS, fmt), raw_params, absolute)
     schema = scanner.schema()
 
     # Paths as the manifest writes them (valid UTF-8, walk.manifest_text) key the routes; the
@@ -241,6 +263,7 @@ def index_dataset(
         parameters = {
             "roots": root_texts,
             "format": fmt,
+            **({"scanner_params": params} if params else {}),
             "workers": workers,
             "output": manifest_text(str(output)),
         }

@@ -29,6 +29,8 @@ def test_extension_points_and_reexported_types():
         plugins.Nothing  # noqa: B018
 
 
-def test_built_in_scanners_declare_no_parameters_yet():
+def test_built_in_scanners_with_parameters_can_be_configured():
+    """`datacur index --format NAME:k=v` passes parameters through `configure` (datacur.indexing)."""
     for name in plugins.plugin_names(plugins.SCANNERS):
-        assert plugins.load_plugin(plugins.SCANNERS, name).params == ()
+        scanner = plugins.load_plugin(plugins.SCANNERS, name)
+        assert scanner.params == () or callable(getattr(scanner, "configure", None)), name

@@ -3,14 +3,25 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
-from datacur.cli.options import PluginChoice, output_option
+from datacur.cli.options import PluginChoice, output_option, usage_errors
 from datacur.cli.progress import RouteProgress
+from datacur.errors import PluginError
 
-#: `auto` or an installed scanner (the entry-point group `datacur.scanners`).
-SCANNER = PluginChoice("datacur.scanners", "format", also=("auto",))
+
+class ScannerSpec(PluginChoice):
+    """`NAME[:key=value,...]`: an installed scanner (or `auto`) and its parameters."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> str:
+        name, colon, rest = str(value).partition(":")
+        return super().convert(name.strip(), param, ctx) + colon + rest
+
+
+#: `auto` or an installed scanner (the entry-point group `datacur.scanners`), with parameters.
+SCANNER = ScannerSpec("datacur.scanners", "format", also=("auto",))
 
 
 @click.command("index")
@@ -24,7 +35,8 @@ SCANNER = PluginChoice("datacur.scanners", "format", also=("auto",))
     type=SCANNER,
     default="auto",
     show_default=True,
-    help="Dataset layout: auto-detect, or a scanner name (pdm-lite, ...).",
+    metavar="NAME[:key=value,...]",
+    help="Dataset layout: auto-detect, or a scanner name (pdm-lite, ...), e.g. roach:stats=FILE.",
 )
 @click.option(
     "--workers", type=click.IntRange(min=1), help="Worker processes reading routes [default: all cores]."
@@ -39,7 +51,7 @@ def index_command(
     """
     from datacur.indexing import index_dataset
 
-    with RouteProgress(quiet) as progress:
+    with usage_errors("'--format'", PluginError), RouteProgress(quiet) as progress:
         summary = index_dataset(roots, output=output, fmt=fmt, workers=workers, progress=progress)
     if not quiet:
         click.echo(summary.format())

@@ -1,0 +1,246 @@
+"""`export_packs`: a manifest's label columns as one HDF5 pack per route plus an index (docs/hdf5.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from datacur._version import __version__
+from datacur.atomic import atomic_path, make_output_folder, write_bytes_atomically
+from datacur.errors import OutputError
+from datacur.manifest import lineage_step, read_metadata, with_lineage
+from datacur.packs.layout import (
+    CHECKPOINTS,
+    CHECKPOINTS_COUNT,
+    CHUNK_FRAMES,
+    COLUMNS_GROUP,
+    INDEX_NAME,
+    NULLS_GROUP,
+    PACK_ATTRIBUTE,
+    PACK_SCHEMA_VERSION,
+    SUFFIX,
+    encode_schema,
+    pack_name,
+    packable,
+)
+
+FORMATS = ("hdf5",)
+
+
+@dataclass(frozen=True)
+class ExportSummary:
+    """What `export_packs` wrote."""
+
+    output: Path
+    routes: int
+    frames: int
+    columns: list[str]
+    skipped: list[str]
+    bytes: int
+    seconds: float
+
+    def format(self) -> str:
+        skipped = f"; not packed: {', '.join(self.skipped)}" if self.skipped else ""
+        return (
+            f"packed {self.routes:,} routes, {self.frames:,} frames, {len(self.columns)} columns "
+            f"({self.bytes / 1e6:.2f} MB) in {self.seconds:.1f} s -> {self.output}/{INDEX_NAME}{skipped}"
+        )
+
+
+def _prepare_folder(output: Path) -> list[str]:
+    """Create `output`; the packs a previous export listed there (to remove those not rewritten).
+    OutputError for a non-empty folder that is not a pack folder: an -o typo must not mix data."""
+    make_output_folder(output)
+    index = output / INDEX_NAME
+    if index.is_file():
+        try:
+            listed = json.loads(index.read_text())
+            return [str(entry["file"]) for entry in listed.get("packs", [])]
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            raise OutputError(
+                f"{index} exists and is not a datacur pack index; choose another output"
+            ) from None
+    if any(not name.startswith(".") for name in os.listdir(output)):
+        raise OutputError(
+            f"{output} is not empty and holds no {INDEX_NAME}; export into an empty or new folder"
+        )
+    return []
+
+
+def _numbers(column: pa.ChunkedArray | pa.Array, arrow_type: pa.DataType) -> npt.NDArray[Any]:
+    """A column of numbers or booleans as numpy, nulls filled (with 0 / false; the mask says which)."""
+    filler = False if pa.types.is_boolean(arrow_type) else 0
+    return np.asarray(pc.fill_null(column, pa.scalar(filler, type=arrow_type)).to_numpy(zero_copy_only=False))
+
+
+def _column_arrays(
+    field: pa.Field, column: pa.ChunkedArray, points: int
+) -> dict[str, npt.NDArray[Any]] | None:
+    """The datasets of one column (name -> array, frame first); None when it cannot be packed exactly."""
+    column = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+    kind = field.type
+    if field.name == CHECKPOINTS:
+        counts = pc.fill_null(pc.list_value_length(column), 0).to_numpy(zero_copy_only=False).astype(np.int32)
+        flat = pc.list_flatten(pc.list_flatten(column))
+        if flat.null_count or pc.list_flatten(column).null_count:
+            return None
+        coordinates = flat.to_numpy(zero_copy_only=False).astype(np.float64).reshape(-1, 2)
+        padded = np.zeros((len(column), max(points, 1), 2), dtype=np.float64)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        slots = np.arange(padded.shape[1])
+        # Slot k of a frame holds its point min(k, count - 1): padded by repeating the last point, as TF++.
+        source = starts[:, None] + np.minimum(slots[None, :], np.maximum(counts - 1, 0)[:, None])
+        has_points = counts > 0
+        padded[has_points] = coordinates[source[has_points]]
+        return {CHECKPOINTS: padded, CHECKPOINTS_COUNT: counts}
+    if pa.types.is_string(kind) or pa.types.is_large_string(kind):
+        text = pc.fill_null(column, "").to_numpy(zero_copy_only=False)
+        return {field.name: np.array([s.encode() for s in text], dtype=object)}
+    if pa.types.is_fixed_size_list(kind):
+        size = kind.list_size
+        values = pc.list_flatten(column.fill_null(pa.scalar([None] * size, type=kind)))
+        if values.null_count > column.null_count * size:
+            return None  # a null inside a row: not representable exactly
+        filled = _numbers(values, kind.value_type)
+        return {field.name: filled.reshape(len(column), size)}
+    return {field.name: _numbers(column, kind)}
+
+
+def _routes(table: pa.Table) -> list[tuple[str, pa.Table]]:
+    """(route, its rows sorted by frame) for every route, routes in sorted order."""
+    if table.num_rows == 0:
+        return []
+    table = table.take(pc.sort_indices(table, [("route", "ascending"), ("frame", "ascending")]))
+    routes = table["route"].combine_chunks()
+    changed = pc.not_equal(routes.slice(1), routes.slice(0, len(routes) - 1)).to_numpy(zero_copy_only=False)
+    starts = np.concatenate([[0], np.flatnonzero(changed) + 1, [table.num_rows]])
+    return [
+        (str(routes[int(a)].as_py()), table.slice(int(a), int(b - a)))
+        for a, b in zip(starts[:-1], starts[1:], strict=True)
+    ]
+
+
+def _write_pack(
+    path: Path,
+    table: pa.Table,
+    fields: list[pa.Field],
+    points: int,
+    attributes: dict[str, Any],
+) -> None:
+    import h5py
+
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as file:
+        columns, nulls = file.create_group(COLUMNS_GROUP), file.create_group(NULLS_GROUP)
+        for field in fields:
+            arrays = _column_arrays(field, table[field.name], points)
+            assert arrays is not None  # checked for the whole manifest before writing
+            for name, array in arrays.items():
+                dtype = h5py.string_dtype() if array.dtype == object else array.dtype
+                chunks = (max(1, min(CHUNK_FRAMES, len(array))), *array.shape[1:])
+                columns.create_dataset(
+                    name,
+                    data=array,
+                    dtype=dtype,
+                    chunks=chunks,
+                    compression="gzip",
+                    compression_opts=4,
+                    shuffle=array.dtype != object,
+                )
+            if table[field.name].null_count:
+                mask = table[field.name].is_null().to_numpy(zero_copy_only=False)
+                nulls.create_dataset(
+                    field.name, data=mask, chunks=(max(1, min(CHUNK_FRAMES, len(mask))),), compression="gzip"
+                )
+        for key, value in attributes.items():
+            file.attrs[key] = value
+
+
+def export_packs(
+    manifest: str | os.PathLike[str], output: str | os.PathLike[str], fmt: str = "hdf5"
+) -> ExportSummary:
+    """Write one `<route>.h5` label pack per route of `manifest` into the folder `output`, and its
+    index (`index.json`). Only the manifest's rows are packed, sorted by frame within each route."""
+    started = time.perf_counter()
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown export format {fmt!r}; known: {', '.join(FORMATS)}")
+    metadata = read_metadata(manifest)
+    output = Path(output)
+    previous = _prepare_folder(output)
+    table = pq.read_table(manifest)
+    checked = [f for f in table.schema if packable(f)]
+    fields, skipped = [], []
+    points = 0
+    for field in checked:
+        if _column_arrays(field, table[field.name].slice(0, 0), 0) is None:
+            skipped.append(field.name)
+            continue
+        if field.name == CHECKPOINTS and table.num_rows:
+            points = int(pc.max(pc.fill_null(pc.list_value_length(table[CHECKPOINTS]), 0)).as_py() or 0)
+        fields.append(field)
+    for field in list(fields):  # null items inside a row cannot be packed exactly: checked on the data
+        if _column_arrays(field, table[field.name], points) is None:
+            fields.remove(field)
+            skipped.append(field.name)
+    schema = pa.schema(fields)
+    step = lineage_step(
+        "export",
+        {"format": fmt, "manifest": os.fspath(manifest), "output": os.fspath(output)},
+        table.num_rows,
+        table.num_rows,
+        columns=[f.name for f in fields],
+        checkpoints_length=points,
+    )
+    described = with_lineage({k: v for k, v in metadata.items() if k != "routes"}, step)
+    infos = {info.get("route"): info for info in metadata.get("routes", [])}
+    packs = []
+    written = 0
+    for route, rows in _routes(table):
+        name = pack_name(route)
+        attributes = {
+            PACK_ATTRIBUTE: PACK_SCHEMA_VERSION,
+            "route": route,
+            "frames": rows.num_rows,
+            "datacur_version": __version__,
+            "arrow_schema": encode_schema(schema),
+            "checkpoints_length": points,
+            "manifest": json.dumps(described, default=str),
+            "lineage": json.dumps(described["lineage"], default=str),
+            "route_info": json.dumps(infos.get(route, {"route": route}), default=str),
+        }
+        _write_pack(output / name, rows, fields, points, attributes)
+        written += (output / name).stat().st_size
+        packs.append({"route": route, "file": name, "frames": rows.num_rows})
+    for stale in set(previous) - {pack["file"] for pack in packs}:
+        if stale.endswith(SUFFIX) and (output / stale).is_file():
+            (output / stale).unlink()
+    index = {
+        "datacur_packs": PACK_SCHEMA_VERSION,
+        "datacur_version": __version__,
+        "format": metadata.get("format"),
+        "fps": metadata.get("fps"),
+        "arrow_schema": encode_schema(schema),
+        "columns": [f.name for f in fields],
+        "checkpoints_length": points,
+        "lineage": described["lineage"],
+        "packs": packs,
+    }
+    write_bytes_atomically(json.dumps(index, indent=1, default=str).encode(), output / INDEX_NAME)
+    return ExportSummary(
+        output,
+        len(packs),
+        table.num_rows,
+        [f.name for f in fields],
+        skipped,
+        written,
+        time.perf_counter() - started,
+    )
