@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pyarrow as pa
@@ -31,6 +31,9 @@ from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text
 from datacur.scanners.worker import from_ipc, init_worker, scan_task
+
+Job = TypeVar("Job")
+Result = TypeVar("Result")
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -333,17 +336,26 @@ def _run(
     jobs: list[tuple[Scanner, str, str, str | None]], workers: int
 ) -> Iterator[tuple[str, bytes | None, dict[str, Any]]]:
     """Results of `scan_task` over `jobs`, in order; in this process when workers == 1."""
+    builtin_scanner = bool(jobs) and type(jobs[0][0]).__module__.startswith("datacur.")
+    return run_tasks(scan_task, jobs, workers, builtin_scanner)
+
+
+def run_tasks(
+    task: Callable[[Job], Result], jobs: Sequence[Job], workers: int, builtin: bool = True
+) -> Iterator[Result]:
+    """Results of `task` over `jobs`, in order, from `workers` spawned worker processes (in this
+    process when workers == 1). Workers ignore Ctrl-C; the main process stops the pool. `builtin`:
+    the tasks run only datacur's own code, so the workers skip pyarrow's pandas probe."""
     if workers == 1:
-        yield from map(scan_task, jobs)
+        yield from map(task, jobs)
         return
     # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
     context = multiprocessing.get_context("spawn")
-    builtin_scanner = type(jobs[0][0]).__module__.startswith("datacur.")
     pool = None
     try:
         with _interrupts_held():
-            pool = context.Pool(workers, initializer=init_worker, initargs=(builtin_scanner,))
-        yield from pool.imap(scan_task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+            pool = context.Pool(workers, initializer=init_worker, initargs=(builtin,))
+        yield from pool.imap(task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
     finally:
         if pool is not None:  # also after a Ctrl-C that was held back while the pool started
             pool.terminate()
