@@ -14,23 +14,26 @@ import multiprocessing
 import os
 import signal
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, TypeVar
 
-import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from datacur.errors import ManifestError, ScanError
 from datacur.manifest import ManifestWriter, check_replaceable, lineage_step, new_metadata, read_metadata
 from datacur.params import parse_params, parse_spec
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
+from datacur.route_rows import RouteRows
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text
 from datacur.scanners.worker import from_ipc, init_worker, scan_task
+from datacur.sharding import Shard
 
 Job = TypeVar("Job")
 Result = TypeVar("Result")
@@ -74,6 +77,10 @@ class IndexSummary:
     undecodable_names: int = 0
     undecodable_routes: int = 0
     seconds: float = 0.0
+    #: the shard indexed (`I/N`, datacur.sharding), None for the whole dataset
+    shard: str | None = None
+    #: False when no route changed since the manifest at `output` was written: it was left as it was
+    rewritten: bool = True
 
     @property
     def warning(self) -> str | None:
@@ -92,11 +99,12 @@ class IndexSummary:
         reused = (
             f" ({self.routes_read:,} read, {self.routes_reused:,} unchanged)" if self.routes_reused else ""
         )
+        shard = f" of shard {self.shard}" if self.shard else ""
         return (
-            f"indexed {self.routes:,} routes{reused}, {self.frames:,} frames "
+            f"indexed {self.routes:,} routes{shard}{reused}, {self.frames:,} frames "
             f"({self.invalid_frames:,} invalid{': ' + kinds if kinds else ''}); "
             f"{self.empty_routes:,} routes without frames, {self.route_errors:,} with route errors; "
-            f"{self.seconds:.1f} s -> {self.output}"
+            f"{self.seconds:.1f} s -> {self.output}{'' if self.rewritten else ' (nothing changed: not rewritten)'}"
         )
 
 
@@ -140,43 +148,45 @@ def configured_scanner(
     return configured, params if raw else {}
 
 
-def _previous_manifest(output: Path, fmt: str, roots: list[str], schema: pa.Schema) -> dict[str, Any] | None:
-    """The metadata of `output` if it is a manifest we can reuse routes from, else None."""
+def scanner_version(fmt: str) -> str | None:
+    """The version of the package that provides scanner `fmt` (datacur's own for the built-ins)."""
+    for entry in entry_points(group=SCANNERS):
+        if entry.name == fmt:
+            return entry.dist.version if entry.dist is not None else None
+    return None
+
+
+def _identity(metadata: dict[str, Any]) -> dict[str, Any]:
+    """What must match for a manifest's routes to be reused: the dataset, the scanner, the shard."""
+    keys = ("format", "roots", "scanner_version", "scanner_params", "shard")
+    return {key: metadata.get(key) or None for key in keys}
+
+
+def _previous_manifest(output: Path, identity: dict[str, Any], schema: pa.Schema) -> dict[str, Any] | None:
+    """The metadata of `output` if it is a manifest of `identity` (the same roots, format, scanner
+    version and parameters, and shard) written by `datacur index` or `merge`, else None."""
     if not output.is_file():
         return None
     try:
         metadata = read_metadata(output)
     except ManifestError:
         return None
-    if (
-        metadata.get("format") != fmt
-        or metadata.get("roots") != roots
-        or metadata.get("lineage", [{}])[-1].get("command") != "index"
-    ):
+    last = (metadata.get("lineage") or [{}])[-1]
+    if last.get("command") not in ("index", "merge") or _identity(metadata) != _identity(identity):
         return None
     if pq.read_schema(output).remove_metadata() != schema:
         return None
     return metadata
 
 
-def _route_slices(path: Path) -> tuple[pa.Table, dict[tuple[str, str], tuple[int, int]]]:
-    """The previous manifest's table and, per (root, route), its (offset, length) row range.
-
-    Rows of a route are contiguous (manifests are written route by route): find where the key changes.
-    """
-    table = pq.read_table(path)
-    count = table.num_rows
-    if count == 0:
-        return table, {}
-    roots, routes = table["root"], table["route"]
-    changed = pc.or_(
-        pc.not_equal(routes.slice(1), routes.slice(0, count - 1)),
-        pc.not_equal(roots.slice(1), roots.slice(0, count - 1)),
-    )
-    starts = np.concatenate([[0], np.flatnonzero(changed.to_numpy(zero_copy_only=False)) + 1])
-    lengths = np.diff(np.append(starts, count))
-    keys = zip(roots.take(starts).to_pylist(), routes.take(starts).to_pylist(), strict=True)
-    return table, {key: (int(s), int(n)) for key, s, n in zip(keys, starts, lengths, strict=True)}
+def _unchanged(scanner: Scanner, route_dir: str, old: dict[str, Any] | None) -> bool:
+    """Whether the route's fingerprint is the one recorded (a few stats: datacur.scanners.fingerprints)."""
+    if old is None or old.get("fingerprint") is None:
+        return False
+    try:
+        return bool(scanner.fingerprint(Path(route_dir)) == old["fingerprint"])
+    except Exception:  # a route that cannot even be stat-ed is read (and its error recorded)
+        return False
 
 
 def index_dataset(
@@ -186,6 +196,7 @@ def index_dataset(
     workers: int | None = None,
     progress: Progress | None = None,
     scanner_params: dict[str, Any] | None = None,
+    shard: Shard | None = None,
 ) -> IndexSummary:
     """Index the route folders under `roots` into one manifest at `output`; returns a summary.
 
@@ -193,6 +204,9 @@ def index_dataset(
     relative `*_path` columns resolve from any working folder (datacur.manifest.path_expr).
     `fmt` may carry the scanner's parameters (`roach:stats=FILE`, as `--filter NAME:k=v`), and
     `scanner_params` gives them from Python (over those of the spec); see `configured_scanner`.
+    `shard` indexes only its share of the route folders (datacur.sharding; `datacur merge` joins
+    the shards). When `output` already is a manifest of the same dataset, routes whose fingerprint
+    did not change are copied from it, and when none changed it is not rewritten at all.
     """
     started = time.perf_counter()
     absolute = [os.path.abspath(os.fsdecode(root)) for root in roots]
@@ -226,62 +240,106 @@ def index_dataset(
                     f"route {route} is in both {seen[route]} and {texts[root]}; index each copy separately"
                 )
             seen[route] = texts[root]
-            routes.append((root, str(route_dir), route))
+            if shard is None or shard.contains(route):
+                routes.append((root, str(route_dir), route))
 
     root_texts = [texts[root] for root in absolute]
-    previous = _previous_manifest(output, fmt, root_texts, schema)
+    identity = {
+        "format": fmt,
+        "roots": root_texts,
+        "scanner_version": scanner_version(fmt),
+        "scanner_params": params,
+        "shard": shard.to_json() if shard is not None else None,
+    }
+    previous = _previous_manifest(output, identity, schema)
     old_routes = {(r.get("root"), r["route"]): r for r in (previous or {}).get("routes", [])}
     if type(scanner).__module__.startswith("datacur."):
         # A route indexed before the built-in scanners recorded `disk_bytes` is read again.
         old_routes = {key: info for key, info in old_routes.items() if "disk_bytes" in info}
-    jobs = [
-        (scanner, root, route_dir, old_routes.get((texts[root], route), {}).get("fingerprint"))
-        for root, route_dir, route in routes
+    keys = [(texts[root], route) for root, _, route in routes]
+    # The fingerprints are a few stats per route: taken here, before any worker process starts.
+    unchanged = [
+        _unchanged(scanner, route_dir, old_routes.get(key))
+        for key, (_, route_dir, _) in zip(keys, routes, strict=True)
     ]
-
     counts = _Counts()
-    old_table: pa.Table | None = None
-    old_slices: dict[tuple[str, str], tuple[int, int]] = {}
-    route_infos: list[dict[str, Any]] = []
-    workers = max(1, min(workers or available_cores(), len(jobs)))
-    with ManifestWriter(output, schema) as writer:
-        for done, (kind, rows, info) in enumerate(_run(jobs, workers), start=1):
-            root, _, route = routes[done - 1]
-            key = (texts[root], route)
-            if kind == "reused":
-                if old_table is None:
-                    old_table, old_slices = _route_slices(output)
-                start, length = old_slices.get(key, (0, 0))
-                writer.write(old_table.slice(start, length))
-                info = {**old_routes[key], **info}
-                counts.routes_reused += 1
-            else:
-                if rows is not None:
-                    writer.write(from_ipc(rows))
-                counts.routes_read += 1
-            route_infos.append(info)
-            _count(counts, info)
-            if progress is not None:
-                progress(done, len(jobs), counts.frames)
-        parameters = {
-            "roots": root_texts,
-            "format": fmt,
-            **({"scanner_params": params} if params else {}),
-            "workers": workers,
-            "output": manifest_text(str(output)),
-        }
-        step = lineage_step(
-            "index",
-            parameters,
-            None,
-            writer.rows,
-            routes_read=counts.routes_read,
-            routes_reused=counts.routes_reused,
-            seconds=round(time.perf_counter() - started, 3),
+    if previous is not None and all(unchanged) and list(old_routes) == keys:
+        for key in keys:  # nothing changed: the manifest is left as it is, not even rewritten
+            _count(counts, old_routes[key])
+        counts.routes_reused = len(keys)
+        if progress is not None:
+            progress(len(keys), len(keys), counts.frames)
+        return IndexSummary(
+            output,
+            fmt,
+            len(keys),
+            seconds=time.perf_counter() - started,
+            shard=shard.format() if shard else None,
+            rewritten=False,
+            **dataclasses.asdict(counts),
         )
-        writer.metadata = new_metadata(fmt, root_texts, scanner.fps, route_infos, [step])
+
+    jobs: list[tuple[Scanner, str, str, str | None]] = [
+        (scanner, root, route_dir, None)
+        for (root, route_dir, _), same in zip(routes, unchanged, strict=True)
+        if not same
+    ]
+    route_infos: list[dict[str, Any]] = []
+    # A worker costs ~0.3-0.5 s to start, a route ~20 ms to read: a re-index that reads a handful of
+    # routes reads them here, unless --workers asks otherwise.
+    workers = max(1, min(workers or min(available_cores(), len(jobs) // 8), len(jobs)))
+    results = _run(jobs, workers)
+    old_rows = RouteRows(output) if any(unchanged) else None
+    try:
+        with ManifestWriter(output, schema) as writer:
+            for done, (key, same) in enumerate(zip(keys, unchanged, strict=True), start=1):
+                if same and old_rows is not None:
+                    for piece in old_rows.take(key):
+                        writer.write(piece)
+                    info = old_routes[key]
+                    counts.routes_reused += 1
+                else:
+                    _, rows, info = next(results)
+                    if rows is not None:
+                        writer.write(from_ipc(rows))
+                    counts.routes_read += 1
+                route_infos.append(info)
+                _count(counts, info)
+                if progress is not None:
+                    progress(done, len(keys), counts.frames)
+            next(results, None)  # every result is in: let the workers finish and exit
+            parameters = {
+                "roots": root_texts,
+                "format": fmt,
+                **({"scanner_params": params} if params else {}),
+                **({"shard": shard.format()} if shard else {}),
+                "workers": workers,
+                "output": manifest_text(str(output)),
+            }
+            step = lineage_step(
+                "index",
+                parameters,
+                None,
+                writer.rows,
+                routes_read=counts.routes_read,
+                routes_reused=counts.routes_reused,
+                seconds=round(time.perf_counter() - started, 3),
+            )
+            metadata = new_metadata(fmt, root_texts, scanner.fps, route_infos, [step])
+            writer.metadata = {**metadata, **{k: v for k, v in identity.items() if v}}
+    finally:
+        results.close()  # stops the worker processes, also after an error
+        if old_rows is not None:
+            old_rows.close()
     seconds = time.perf_counter() - started  # including the last row group's write
-    return IndexSummary(output, fmt, len(jobs), seconds=seconds, **dataclasses.asdict(counts))
+    return IndexSummary(
+        output,
+        fmt,
+        len(keys),
+        seconds=seconds,
+        shard=shard.format() if shard else None,
+        **dataclasses.asdict(counts),
+    )
 
 
 def _count(summary: _Counts, info: dict[str, Any]) -> None:
@@ -334,7 +392,7 @@ def _interrupts_held() -> Iterator[None]:
 
 def _run(
     jobs: list[tuple[Scanner, str, str, str | None]], workers: int
-) -> Iterator[tuple[str, bytes | None, dict[str, Any]]]:
+) -> Generator[tuple[str, bytes | None, dict[str, Any]], None, None]:
     """Results of `scan_task` over `jobs`, in order; in this process when workers == 1."""
     builtin_scanner = bool(jobs) and type(jobs[0][0]).__module__.startswith("datacur.")
     return run_tasks(scan_task, jobs, workers, builtin_scanner)
@@ -342,20 +400,40 @@ def _run(
 
 def run_tasks(
     task: Callable[[Job], Result], jobs: Sequence[Job], workers: int, builtin: bool = True
-) -> Iterator[Result]:
+) -> Generator[Result, None, None]:
     """Results of `task` over `jobs`, in order, from `workers` spawned worker processes (in this
-    process when workers == 1). Workers ignore Ctrl-C; the main process stops the pool. `builtin`:
-    the tasks run only datacur's own code, so the workers skip pyarrow's pandas probe."""
+    process when workers == 1). Workers ignore Ctrl-C; the main process stops them. `builtin`:
+    the tasks run only datacur's own code, so the workers skip pyarrow's pandas probe.
+
+    A worker that dies (killed, out of memory) is a ScanError, not a hang: the executor notices a
+    worker process gone, where multiprocessing.Pool would quietly replace it and wait forever.
+    Closing the generator early (an error, Ctrl-C) terminates the workers.
+    """
     if workers == 1:
         yield from map(task, jobs)
         return
     # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
     context = multiprocessing.get_context("spawn")
-    pool = None
+    executor: ProcessPoolExecutor | None = None
+    finished = False
     try:
-        with _interrupts_held():
-            pool = context.Pool(workers, initializer=init_worker, initargs=(builtin,))
-        yield from pool.imap(task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+        with _interrupts_held():  # the executor spawns its workers as the tasks are submitted
+            executor = ProcessPoolExecutor(
+                workers, mp_context=context, initializer=init_worker, initargs=(builtin,)
+            )
+            results = executor.map(task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+        yield from results
+        finished = True
+    except BrokenProcessPool:
+        raise ScanError(
+            "a worker process died before finishing its routes (killed by a signal, or out of "
+            "memory?); nothing was written: an existing output is left as it was. Run again, "
+            "with fewer --workers if memory is short"
+        ) from None
     finally:
-        if pool is not None:  # also after a Ctrl-C that was held back while the pool started
-            pool.terminate()
+        if executor is not None:  # also after a Ctrl-C that was held back while the workers started
+            if not finished:
+                for process in list((getattr(executor, "_processes", None) or {}).values()):
+                    if process.is_alive():
+                        process.terminate()
+            executor.shutdown(wait=True, cancel_futures=True)

@@ -126,3 +126,60 @@ def test_names_that_are_not_utf8_are_warned_about_once(dataset, tmp_path):
     assert "indexed 1 routes, 3 frames" in result.stdout
     assert result.stderr.count("warning:") == 1
     assert "2 names in 1 routes are not valid UTF-8" in result.stderr and "\\xHH" in result.stderr
+
+
+# --- --shard, --slurm --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["--shard", "2/2"],
+            "Invalid value for '--shard': shard 2/2: expected I/N with N >= 1 and 0 <= I < N",
+        ),
+        (["--shard", "half"], "expected I/N (e.g. 0/8, shards numbered from 0) or slurm"),
+        (["--shard", "slurm"], "SLURM_ARRAY_TASK_ID is not set"),
+        (["--shard", "0/2", "--slurm"], "--shard and --slurm exclude each other"),
+        (["--partition", "gpu"], "--partition: only with --slurm"),
+        (["--slurm", "--time", "soon"], "expected minutes or [D-]HH:MM[:SS]"),
+        (["--slurm", "--shards", "0"], "0 is not in the range x>=1"),
+    ],
+)
+def test_shard_usage_errors_exit_2(dataset, tmp_path, args, message):
+    env = {"SLURM_ARRAY_TASK_ID": None, "SLURM_ARRAY_TASK_COUNT": None}
+    result = CliRunner().invoke(
+        cli, ["index", str(dataset), "-o", str(tmp_path / "m.parquet"), *args], env=env
+    )
+    assert result.exit_code == 2 and message in result.output, result.output
+    assert not (tmp_path / "m.parquet").exists()
+
+
+def test_shard_slurm_reads_the_array_variables(dataset, tmp_path):
+    env = {"SLURM_ARRAY_TASK_ID": "1", "SLURM_ARRAY_TASK_COUNT": "1", "SLURM_ARRAY_TASK_MIN": "1"}
+    result = CliRunner().invoke(
+        cli, ["index", str(dataset), "-o", str(tmp_path / "m.parquet"), "--shard", "slurm"], env=env
+    )
+    assert result.exit_code == 0, result.output
+    assert "indexed 1 routes of shard 0/1, 3 frames" in result.output
+
+
+def test_a_killed_worker_exits_1_with_one_line(tmp_path):
+    import threading
+
+    from test_indexing import _kill_the_first_worker
+
+    from datacur.synth import synthesize
+
+    synthesize(tmp_path / "data", routes=8, seed=0, faults=False, frames=(40, 40), sensors=())
+    stop = threading.Event()
+    killer = threading.Thread(target=_kill_the_first_worker, args=(stop,))
+    killer.start()
+    try:
+        result = run("index", tmp_path / "data", "-o", tmp_path / "m.parquet", "--workers", "2", "-q")
+    finally:
+        stop.set()
+        killer.join()
+    assert result.exit_code == 1 and result.output.count("\n") == 1
+    assert result.output.startswith("error: a worker process died before finishing its routes")
+    assert list(tmp_path.glob("*.parquet")) == [] and list(tmp_path.glob(".*")) == []

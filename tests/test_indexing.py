@@ -235,3 +235,179 @@ def test_non_utf8_names_are_counted_for_the_summary(dataset, tmp_path):
     again = index_dataset([dataset], out, workers=1)
     assert again.routes_reused == 3 and again.undecodable_names == 2
     check_manifest(out)
+
+
+# --- incremental re-index: folder-stat fingerprints, no rewrite when nothing changed ---------------
+
+
+def settle(root, age: float = 3600.0):
+    """Age every folder and file of `root` by `age` seconds: a dataset collected a while ago, whose
+    folder stats datacur trusts (datacur.scanners.fingerprints.SETTLE_SECONDS)."""
+    import time
+
+    when = time.time() - age
+    for folder, _, names in os.walk(root):
+        for name in names:
+            os.utime(os.path.join(folder, name), (when, when))
+        os.utime(folder, (when, when))
+
+
+def routes_table(path):
+    return read_metadata(path)["routes"]
+
+
+@pytest.mark.parametrize("settled", [True, False])
+def test_an_unchanged_reindex_does_not_rewrite_the_manifest(dataset, tmp_path, settled):
+    if settled:
+        settle(dataset)
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=2)
+    before = os.stat(out)
+    again = index_dataset([dataset], out, workers=2)
+    after = os.stat(out)
+    assert (again.routes_read, again.routes_reused, again.rewritten) == (0, 3, False)
+    assert (after.st_ino, after.st_mtime_ns, after.st_size) == (
+        before.st_ino,
+        before.st_mtime_ns,
+        before.st_size,
+    )
+    assert again.frames == 7 and again.invalid_frames == 1 and again.empty_routes == 1
+    assert again.format().endswith("(nothing changed: not rewritten)")
+    fingerprints = [route["fingerprint"] for route in routes_table(out)]
+    assert all(f.startswith("settled:") for f in fingerprints) == settled
+
+
+def _replace_file(path, data: bytes):
+    """How a collector or a fix-up tool changes a file: a new file renamed over the old one."""
+    tmp = path.with_name(path.name + ".new")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _change(root, change):
+    import shutil
+
+    from factories import sample_measurements, write_json_gz
+
+    if change == "edit":  # a measurements file replaced by a corrected one
+        fixed = root / A / "measurements" / "0002.json.gz.tmp"
+        write_json_gz(fixed, {**sample_measurements(), "speed": 42.0})
+        os.replace(fixed, root / A / "measurements" / "0002.json.gz")
+    elif change == "add-frame":  # the collector wrote one more frame
+        write_json_gz(root / A / "measurements" / "0004.json.gz", sample_measurements())
+    elif change == "add-sensor-file":
+        _replace_file(root / B / "rgb" / "0009.jpg", b"\xff\xd8\xff")
+    elif change == "add-route":
+        write_route(root, "Accident/Town01_Rep0_9_0_route1_01_01_00_00_00", frames=2, results=results())
+    elif change == "delete-route":
+        shutil.rmtree(root / A)
+    elif change == "rename-route":
+        os.rename(root / A, root / "Accident" / "Town12_Rep1_1044_0_route0_11_27_14_03_59")
+    elif change == "recollect-route":  # a re-collected route replaces its folder
+        shutil.rmtree(root / B)
+        write_route(root, B, frames=5, results=results("Perfect"))
+    elif change == "results":
+        _replace_file(root / A / "results.json.gz", b"")
+
+
+CHANGES = [
+    "edit",
+    "add-frame",
+    "add-sensor-file",
+    "add-route",
+    "delete-route",
+    "rename-route",
+    "recollect-route",
+    "results",
+]
+
+
+@pytest.mark.parametrize("change", CHANGES)
+def test_an_incremental_reindex_equals_a_full_index(dataset, tmp_path, change):
+    settle(dataset)
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    _change(dataset, change)
+    incremental = index_dataset([dataset], out, workers=2)
+    full = index_dataset([dataset], tmp_path / "full.parquet", workers=1)
+    assert incremental.rewritten and incremental.routes_read <= 1 < incremental.routes_reused
+    assert incremental.routes_read == (change not in ("delete-route",))
+    assert read_manifest(out).equals(read_manifest(tmp_path / "full.parquet"), null_equal=True)
+    assert routes_table(out) == routes_table(tmp_path / "full.parquet")
+    assert incremental.frames == full.frames
+    check_manifest(out)
+
+
+def test_a_route_still_being_written_is_compared_file_by_file(dataset, tmp_path):
+    """Within SETTLE_SECONDS of a change the folder mtime may not have ticked (coarse timestamps): a
+    frame file added with the folder's mtime put back is still seen."""
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)  # fresh: full fingerprints
+    folder = dataset / A / "measurements"
+    stat = os.stat(folder)
+    from factories import sample_measurements, write_json_gz
+
+    write_json_gz(folder / "0004.json.gz", sample_measurements())
+    os.utime(folder, ns=(stat.st_atime_ns, stat.st_mtime_ns))  # as if in the same timestamp tick
+    again = index_dataset([dataset], out, workers=1)
+    assert again.routes_read == 1 and read_manifest(out).height == 8
+
+
+def test_a_different_scanner_version_reads_every_route(dataset, tmp_path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    meta = read_metadata(out)
+    assert meta["scanner_version"]
+    table = pq.read_table(out)
+    older = {**meta, "scanner_version": "0.0.1"}
+    pq.write_table(table.replace_schema_metadata({b"datacur": json.dumps(older).encode()}), out)
+    again = index_dataset([dataset], out, workers=1)
+    assert (again.routes_read, again.routes_reused) == (3, 0)
+
+
+# --- a worker killed mid-run ------------------------------------------------------------------------
+
+
+def _kill_the_first_worker(stop):
+    import multiprocessing
+    import signal
+    import time
+
+    while not stop.is_set():
+        children = multiprocessing.active_children()
+        if children:
+            os.kill(children[0].pid, signal.SIGKILL)
+            return
+        time.sleep(0.005)
+
+
+def test_a_killed_worker_fails_the_run_and_leaves_the_old_manifest(tmp_path):
+    import threading
+
+    from datacur.synth import synthesize
+
+    root = tmp_path / "data"
+    synthesize(root, routes=12, seed=0, faults=False, frames=(40, 40), sensors=())
+    old = tmp_path / "old-data"
+    write_route(old, A, frames=2, results=results())
+    out = tmp_path / "out" / "m.parquet"
+    index_dataset([old], out, workers=1)  # a manifest of other data: every route is read
+    before = out.read_bytes()
+    stop = threading.Event()
+    killer = threading.Thread(target=_kill_the_first_worker, args=(stop,))
+    killer.start()
+    try:
+        with pytest.raises(ScanError, match="a worker process died"):
+            index_dataset([root], out, workers=2)
+    finally:
+        stop.set()
+        killer.join()
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in out.parent.iterdir()) == ["m.parquet"]  # no partial output
+    import multiprocessing
+
+    assert multiprocessing.active_children() == []  # the other worker was stopped too

@@ -17,6 +17,7 @@ from datacur.errors import DatacurError
 #: command name -> (module, function) of its click command.
 COMMANDS = {
     "index": ("datacur.cli.index", "index_command"),
+    "merge": ("datacur.cli.merge", "merge_command"),
     "filter": ("datacur.cli.filter", "filter_command"),
     "weights": ("datacur.cli.weights", "weights_command"),
     "report": ("datacur.cli.report", "report_command"),

@@ -9,6 +9,7 @@ import click
 
 from datacur.cli.options import PluginChoice, output_option, usage_errors
 from datacur.cli.progress import RouteProgress
+from datacur.cli.shard_options import index_verb, shard_options
 from datacur.errors import PluginError
 
 
@@ -38,21 +39,19 @@ SCANNER = ScannerSpec("datacur.scanners", "format", also=("auto",))
     metavar="NAME[:key=value,...]",
     help="Dataset layout: auto-detect, or a scanner name (pdm-lite, ...), e.g. roach:stats=FILE.",
 )
-@click.option(
-    "--workers", type=click.IntRange(min=1), help="Worker processes reading routes [default: all cores]."
-)
+@click.option("--workers", type=click.IntRange(min=1), help="Processes reading routes [default: all cores].")
+@shard_options()
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 def index_command(
-    roots: tuple[Path, ...], output: Path | None, fmt: str, workers: int | None, quiet: bool
+    roots: tuple[Path, ...], output: Path | None, fmt: str, workers: int | None, quiet: bool, **sharding: Any
 ) -> None:
     """Index the route folders under ROOT(s) into a Parquet manifest, one row per frame.
 
-    Re-running onto an existing manifest re-reads only the routes whose files changed.
-    """
-    from datacur.indexing import index_dataset
-
+    Re-running onto an existing manifest re-reads only the routes whose files changed; --shard
+    indexes a share of the routes (datacur merge joins them), --slurm runs every share on SLURM."""
+    verb = index_verb(**sharding)  # index_dataset, of a --shard; or index_on_slurm with --slurm
     with usage_errors("'--format'", PluginError), RouteProgress(quiet) as progress:
-        summary = index_dataset(roots, output=output, fmt=fmt, workers=workers, progress=progress)
+        summary = verb(roots, output=output, fmt=fmt, workers=workers, progress=progress)
     if not quiet:
         click.echo(summary.format())
         if summary.warning:  # once, after the summary

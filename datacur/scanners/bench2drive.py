@@ -23,6 +23,7 @@ import pyarrow as pa
 
 from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts
+from datacur.scanners.fingerprints import folder_fingerprint
 from datacur.scanners.reading import FrameFileError, read_gzip_json
 from datacur.scanners.walk import (
     file_bytes,
@@ -57,6 +58,8 @@ SENSOR_FOLDERS = (
     ("radar", ".h5", "radar_path"),
     ("expert_assessment", ".npz", "expert_assessment_path"),
 )
+#: The folders whose stats fingerprint a settled clip: every sensor folder and `camera/` above them.
+FINGERPRINT_FOLDERS = ("camera", *(folder for folder, _, _ in SENSOR_FOLDERS))
 #: anno keys copied as they are: (key, column, type).
 ANNO_COLUMNS = (
     ("x", "x", pa.float64()),
@@ -160,6 +163,11 @@ class Bench2DriveScanner(Scanner):
         return [Path(path) for path in find_folders(root, _is_clip)]
 
     def fingerprint(self, route_dir: Path) -> str:
+        """The folder stats of a settled clip (datacur.scanners.fingerprints); of a fresh one, the
+        names in every sensor folder and the size and mtime of each anno file."""
+        settled, fresh = folder_fingerprint(route_dir, FINGERPRINT_FOLDERS, ())
+        if not fresh:
+            return settled
         digest = hashlib.blake2b(digest_size=16)
         for folder, suffix, _ in SENSOR_FOLDERS:
             names = sorted(list_frames(os.path.join(route_dir, folder), suffix).values())
@@ -174,6 +182,7 @@ class Bench2DriveScanner(Scanner):
         relative = Path(route_dir).relative_to(root)
         route = manifest_text(relative.as_posix())  # names that are not UTF-8 escaped (walk.py)
         match = CLIP_NAME.match(Path(route_dir).name)
+        fingerprint = self.fingerprint(route_dir)  # before the listing: a change meanwhile shows next time
         listing = {folder: list_names(os.path.join(route_dir, folder)) for folder, _, _ in SENSOR_FOLDERS}
         sensors = {folder: frames_from_names(listing[folder], suffix) for folder, suffix, _ in SENSOR_FOLDERS}
         frames = sorted(set().union(*sensors.values()))
@@ -225,6 +234,7 @@ class Bench2DriveScanner(Scanner):
             "status": None,
             **frame_counts(errors),
             "error": None if frames else "no frames found",
+            "fingerprint": fingerprint,
             "disk_bytes": sum(
                 file_bytes(os.path.join(route_dir, folder), sensors[folder].values())
                 for folder, _, _ in SENSOR_FOLDERS

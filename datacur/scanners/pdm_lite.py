@@ -20,6 +20,7 @@ import pyarrow as pa
 from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts, points_array
 from datacur.scanners.pdm_lite_schema import (
+from datacur.scanners.fingerprints import folder_fingerprint
     INFRACTION_KINDS,
     MEASUREMENT_COLUMNS,
     SENSOR_FOLDERS,
@@ -168,6 +169,11 @@ class PdmLiteScanner(Scanner):
             stats[file_name] = None
             kind = "missing_file" if isinstance(error, FileNotFoundError) else "unreadable"
             return NO_MEASUREMENTS, (
+        """The folder stats of a settled route (datacur.scanners.fingerprints); of a fresh one, the
+        names in every sensor folder and the size and mtime of each measurements file."""
+        settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))
+        if not fresh:
+            return settled
                 kind,
                 f"measurements/{file_name}: cannot read: {error.strerror or error}",
             )
@@ -206,12 +212,14 @@ class PdmLiteScanner(Scanner):
                 seen = [folder for folder, found in sensors.items() if frame in found]
                 parsed.append(NO_MEASUREMENTS)
                 errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
+        settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))  # before the listing
                 continue
             measurements, problem = self._read(f"{route_dir}/measurements/{file_name}", file_name, stats)
             parsed.append(measurements)
             errors.append(problem)
-        # From the stats taken as the files were read: a file changed meanwhile is read again next time.
-        fingerprint = _fingerprint(listing, dict(sorted(stats.items())), results_stat)
+        # A fresh route's from the stats taken as the files were read: a file changed meanwhile is
+        # read again next time (as is a settled route whose folders changed after `settled`).
+        fingerprint = _fingerprint(listing, dict(sorted(stats.items())), results_stat) if fresh else settled
         disk_bytes = _disk_bytes(route_dir, sensors, stats, results_stat)
 
         checkpoints = points_array([m.route for m in parsed], validated=True)

@@ -1,0 +1,32 @@
+"""`datacur merge SHARD... -o OUT`: join shard manifests into one manifest."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from datacur.cli.options import output_option
+
+
+@click.command("merge")
+@click.argument(
+    "shards", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False, path_type=Path)
+)
+@output_option("Manifest to write [default: manifests/<root folder name>.parquet].")
+@click.option(
+    "--allow-missing",
+    is_flag=True,
+    help="Merge even when shards of the recorded count are missing (a warning names them).",
+)
+@click.option("-q", "--quiet", is_flag=True, help="No summary line.")
+def merge_command(shards: tuple[Path, ...], output: Path | None, allow_missing: bool, quiet: bool) -> None:
+    """Merge the shard manifests of `datacur index --shard I/N` into the manifest a one-process
+    index of the whole dataset writes."""
+    from datacur.merging import merge_manifests
+
+    summary = merge_manifests(list(shards), output, allow_missing=allow_missing)
+    if not quiet:
+        click.echo(summary.format())
+    if summary.warning:
+        click.echo(f"warning: {summary.warning}", err=True)
