@@ -30,6 +30,7 @@ _API = {
     "manifest_weights": "datacur.training",
     "split_manifest_file": "datacur.splits",
     "overlap_manifests": "datacur.splits",
+    "validate": "datacur.validation.run",
     "DatacurError": "datacur.errors",
 }
 
@@ -56,6 +57,7 @@ if TYPE_CHECKING:  # the real signatures for type checkers; at run time `__getat
     from datacur.training import DistributedWeightedSampler as DistributedWeightedSampler
     from datacur.training import ManifestDataset as ManifestDataset
     from datacur.training import manifest_weights as manifest_weights
+    from datacur.validation.run import validate as validate
     from datacur.weighting import compute_weights as compute_weights
 
 
