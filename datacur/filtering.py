@@ -13,7 +13,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, overload
 
 import numpy as np
 import polars as pl
@@ -35,6 +35,7 @@ from datacur.manifest import (
 )
 from datacur.params import Param, parse_spec
 from datacur.plugins import FILTERS, load_plugin, plugin_names
+from datacur.presets import PAPER, get_preset
 
 #: keep_reason of a kept row when no filter in the chain gives one.
 PASSED = "passed"
@@ -46,18 +47,13 @@ KEY_COLUMNS = ("route", "frame")
 STREAM_BATCH_ROWS = 65_536
 
 
-#: The paper's recipe, in order. Each filter's parameter defaults are the paper's numbers.
-RECIPE_FILTERS = ("valid", "route-policy", "skip-first", "label-change")
+#: The paper's recipe (the `paper` preset), in order. Each filter's parameter defaults are the paper's numbers.
+RECIPE_FILTERS = tuple(name for name, _ in PAPER.chain)
 #: The chain entry standing for the recipe's filters (`recipe` or `recipe:keep_random=0.2`).
 RECIPE = "recipe"
-#: Recipe options (the `datacur filter` options) -> the (filter, parameter) each one sets.
-RECIPE_OPTIONS = {
-    "keep_random": ("label-change", "keep_random"),
-    "speed_threshold": ("label-change", "speed_threshold"),
-    "angle_threshold": ("label-change", "angle_threshold"),
-    "skip_first": ("skip-first", "frames"),
-    "route_policy": ("route-policy", "policy"),
-}
+#: Recipe options (the `datacur filter` options) -> the (filter, parameter) each one sets: the
+#: `paper` preset's parameters.
+RECIPE_OPTIONS = {option: targets[0] for option, targets in PAPER.parameters.items()}
 
 
 def default_filters(**options: Any) -> list[tuple[str, dict[str, Any]]]:
@@ -130,16 +126,24 @@ def recipe_option_param(option: str) -> Param:
     return next(param for param in load_plugin(FILTERS, name).params if param.name == key)
 
 
-def recipe_chain(specs: Sequence[Entry] = (), options: Mapping[str, Any] | None = None) -> list[Step]:
+def recipe_chain(
+    specs: Sequence[Entry] = (), options: Mapping[str, Any] | None = None, preset: str | None = None
+) -> list[Step] | PresetChain:
     """The steps `datacur filter` runs. Without `specs`, the paper's recipe with the recipe
     `options` (keep_random, speed_threshold, angle_threshold, skip_first, route_policy); with
     `specs`, exactly that chain (`recipe` expands to the recipe's filters), each given option set
-    on the chain's matching filters. Options are named as the command's flags in messages.
+    on the chain's matching filters; with `preset` (`NAME[:key=value,...]`), preset_chain of it
+    with the options. Options are named as the command's flags in messages.
 
     ChainOptionError when an option matches no filter of the chain, or a spec sets the same
-    parameter; PluginError for unknown filters, options and bad parameters.
+    parameter, or both a preset and specs are given; PluginError for unknown filters, presets,
+    options and bad parameters.
     """
     options = {option.replace("-", "_"): value for option, value in (options or {}).items()}
+    if preset is not None:
+        if specs:
+            raise ChainOptionError("--preset and --filter both give the chain; give one")
+        return preset_chain(preset, **options)
     if not specs:
         return build_chain(default_filters(**options))
     entries = chain_entries(specs)
@@ -156,6 +160,66 @@ def recipe_chain(specs: Sequence[Entry] = (), options: Mapping[str, Any] | None 
                 raise ChainOptionError(f"{flag} and --filter {name}:{key}=... both set {key}; give one")
             raw[key] = value
     return build_chain(entries)
+
+
+@dataclass(frozen=True)
+class PresetChain(Sequence[Step]):
+    """The steps of a preset (a sequence of Steps, as build_chain returns), with the preset's name
+    and the parameters it was given; filter_manifest_file records both in the lineage."""
+
+    name: str
+    params: dict[str, Any]
+    steps: tuple[Step, ...]
+
+    @overload
+    def __getitem__(self, index: int) -> Step: ...
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[Step]: ...
+    def __getitem__(self, index: int | slice) -> Step | Sequence[Step]:
+        return self.steps[index]
+
+    def __len__(self) -> int:
+        return len(self.steps)
+
+
+def preset_chain(spec: str, keep_random: float | None = None, **params: Any) -> PresetChain:
+    """The steps of the preset `spec` (`NAME` or `NAME:key=value,...`, datacur.presets), with its
+    parameters set from the spec and `params`, and its random share from `keep_random` (0 switches
+    the random part off). ChainOptionError when the preset has no random share but `keep_random`
+    is given, or the spec and `params` set the same parameter; PluginError for an unknown preset
+    (with a did-you-mean), unknown parameters and bad values.
+    """
+    name, raw = parse_spec(spec, "preset")
+    preset = get_preset(name)
+    values: dict[str, Any] = dict(raw)
+    for key, value in params.items():
+        key = key.replace("-", "_")
+        if key in values:
+            raise ChainOptionError(
+                f"--{key.replace('_', '-')} and --preset {name}:{key}=... both set {key}; give one"
+            )
+        if key not in preset.parameters:
+            known = ", ".join(preset.parameters)
+            raise ChainOptionError(
+                f"--{key.replace('_', '-')} sets no parameter of preset {name!r} (parameters: {known})"
+            )
+        values[key] = value
+    if keep_random is not None:
+        if preset.random_share is None:
+            raise ChainOptionError(
+                f"--keep-random sets a preset's random share, but preset {name!r} has none"
+            )
+        if "keep_random" in values:
+            raise ChainOptionError(f"--keep-random and --preset {name}:keep_random=... both set it; give one")
+        values["keep_random"] = keep_random
+    steps = tuple(build_chain(preset.entries(values)))
+    typed = {key: preset_value(steps, preset.parameters[key][0]) for key in values}
+    return PresetChain(name, typed, steps)
+
+
+def preset_value(steps: Sequence[Step], target: tuple[str, str]) -> Any:
+    """The typed value of (filter, parameter) in `steps`."""
+    return next(step.params[target[1]] for step in steps if step.name == target[0])
 
 
 def describe_recipe() -> str:
@@ -425,6 +489,8 @@ def filter_manifest_file(
         "seed": seed,
         "keep_all": keep_all,
     }
+    if isinstance(filters, PresetChain):
+        parameters["preset"] = {"name": filters.name, "params": filters.params}
     summary = {k: v for k, v in report.to_dict().items() if k not in ("rows_in", "rows_out")}
     rows_out = report.rows_in if keep_all else report.rows_out
     step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)

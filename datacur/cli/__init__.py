@@ -19,6 +19,7 @@ COMMANDS = {
     "index": ("datacur.cli.index", "index_command"),
     "merge": ("datacur.cli.merge", "merge_command"),
     "filter": ("datacur.cli.filter", "filter_command"),
+    "presets": ("datacur.cli.presets", "presets_command"),
     "weights": ("datacur.cli.weights", "weights_command"),
     "report": ("datacur.cli.report", "report_command"),
     "synth": ("datacur.cli.synth", "synth_command"),

@@ -22,6 +22,7 @@ HELP = {
     "skip_first": "Drop frames with an index below this (the start of each route).",
     "route_policy": "Which routes are usable: tfpp (TF++'s rule), all, perfect, completed.",
     "filter": "A filter of a custom chain, in order (repeatable); replaces the recipe ('recipe' stands for its filters).",
+    "preset": "A named chain instead of the recipe: paper, tfpp-loader, drivelm-keyframes (see datacur presets).",
     "keep_all": "Write every row, with kept and drop_reason.",
     "list_filters": "List the installed filters and their parameters, then exit.",
 }
@@ -39,14 +40,17 @@ RECIPE = {o: param_option(o, filtering.recipe_option_param(o), HELP[o]) for o in
     ),
     *(RECIPE[option] for option in ("skip_first", "route_policy")),
     click.option("--filter", "specs", multiple=True, metavar="NAME[:key=value,...]", help=HELP["filter"]),
+    click.option("--preset", metavar="NAME[:key=value,...]", help=HELP["preset"]),
     click.option("--keep-all", is_flag=True, help=HELP["keep_all"]),
     list_option("--list-filters", filtering.describe_filters, HELP["list_filters"]),
 )
 def filter_command(
-    manifest: Path, output: Path | None, seed: int, specs: tuple[str, ...], keep_all: bool, **recipe: Any
+    manifest: Path, output: Path | None, seed: int, specs: tuple[str, ...], **recipe: Any
 ) -> None:
-    with usage_errors("'--filter'", PluginError), usage_errors(None, filtering.ChainOptionError):
-        steps = filtering.recipe_chain(specs, given(recipe))
+    keep_all, preset = recipe.pop("keep_all"), recipe.pop("preset")
+    hint = "'--preset'" if preset else "'--filter'"
+    with usage_errors(hint, PluginError), usage_errors(None, filtering.ChainOptionError):
+        steps = filtering.recipe_chain(specs, given(recipe), preset)
     with usage_errors("'--filter'", UnknownValueError):  # a value the manifest lacks: a typo
         run = filtering.filter_manifest_file(manifest, output, steps, seed=seed, keep_all=keep_all)
     click.echo(run.format())

@@ -19,9 +19,16 @@ from datacur.report import default_output, write_report
     help="A second manifest to compare with, e.g. the filtered one for a raw MANIFEST.",
 )
 @output_option("HTML file to write [default: <manifest stem>.report.html beside the manifest].")
-def report_command(manifest: Path, compare: Path | None, output: Path | None) -> None:
+@click.option(
+    "--presets",
+    is_flag=True,
+    help="Add the presets section: frames kept per scenario by each preset, overlap.",
+)
+def report_command(manifest: Path, compare: Path | None, output: Path | None, presets: bool) -> None:
     """Write a self-contained HTML report of MANIFEST: routes, scenarios, speed labels, label changes,
     data problems, and with --compare a before/after comparison."""
     with ProgressLine() as progress:
-        summary = write_report(manifest, output or default_output(manifest), compare, progress=progress)
+        summary = write_report(
+            manifest, output or default_output(manifest), compare, progress=progress, presets=presets
+        )
     click.echo(summary.format())

@@ -25,6 +25,7 @@ from datacur.manifest import read_manifest, read_metadata, require_columns, requ
 from datacur.report import aggregate, changes, filter_sections, sections
 from datacur.report.context import Context
 from datacur.report.html import page
+from datacur.report.presets_section import presets_section
 from datacur.schema import INFRACTION_KINDS
 
 __all__ = ["ReportSummary", "default_output", "write_report"]
@@ -166,8 +167,10 @@ def build_context(
     )
 
 
-def render_report(ctx: Context, progress: Progress | None = None) -> tuple[str, list[str]]:
-    """The HTML page of `ctx` and the titles of its sections."""
+def render_report(
+    ctx: Context, progress: Progress | None = None, presets: bool = False
+) -> tuple[str, list[str]]:
+    """The HTML page of `ctx` and the titles of its sections (with `presets`, the presets section)."""
     say = progress or (lambda _message: None)
     builders = [
         ("overview", sections.overview_section),
@@ -176,6 +179,8 @@ def render_report(ctx: Context, progress: Progress | None = None) -> tuple[str, 
         ("speed labels", sections.speed_section),
         ("label changes", filter_sections.label_change_section),
     ]
+    if presets:
+        builders.append(("presets", presets_section))
     if ctx.other is not None:
         builders.append(("comparison", filter_sections.compare_section))
     builders.append(("data problems", filter_sections.problems_section))
@@ -196,18 +201,21 @@ def write_report(
     out_path: str | os.PathLike[str],
     compare_path: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
+    presets: bool = False,
 ) -> ReportSummary:
     """Write the HTML report of `manifest_path` (compared with `compare_path` if given) to `out_path`.
 
-    `progress`, if given, is called with a short name of each step. ManifestError when an input is
-    not a usable manifest, OutputError when `out_path` cannot be written.
+    `progress`, if given, is called with a short name of each step; `presets` adds the presets
+    section (the frames each `datacur filter --preset` keeps, per scenario, and their overlap).
+    ManifestError when an input is not a usable manifest, OutputError when `out_path` cannot be
+    written.
     """
     started = time.perf_counter()
     out = Path(out_path)
     check_output_file(out, "report.html")  # before the work; the write creates missing folders
     ctx = build_context(manifest_path, compare_path, progress)
     require_rows(ctx.frame.height, "report", manifest_path)
-    text, titles = render_report(ctx, progress)
+    text, titles = render_report(ctx, progress, presets)
     if progress:
         progress(f"writing {out.name}")
     written = write_bytes_atomically(text.encode("utf-8"), out)
