@@ -125,7 +125,7 @@ def test_gaps_in_the_frame_indices(tmp_path):
 
 
 def test_invalid_frames_and_route_errors(tmp_path):
-    root = dataset(tmp_path)
+    root = dataset(tmp_path, placeholders=True)
     measurements = root / ROUTE / "measurements" / "0002.json.gz"
     measurements.write_bytes(measurements.read_bytes()[:30])  # gzip magic, stream cut short
     (root / OTHER / "results.json.gz").unlink()
@@ -133,6 +133,9 @@ def test_invalid_frames_and_route_errors(tmp_path):
     assert rows(result) == [("invalid_frame", ROUTE, 2), ("route_error", OTHER, None)]
     assert "truncated gzip" in result.problems["message"][0]
     assert result.problems["message"][1] == "no results.json.gz"
+    # --deep finds the file itself broken: the frame is listed once, with the file check's kind
+    deep = validate(root, deep=True, workers=1)
+    assert rows(deep) == [("truncated_gzip", ROUTE, 2), ("route_error", OTHER, None)]
 
 
 def test_deep_decodes_gzip_json_and_image_headers(tmp_path):
