@@ -231,3 +231,20 @@ def test_worker_processes_find_the_same_problems(tmp_path, monkeypatch):
 def test_counts_follow_the_kind_order():
     assert list(PROBLEM_KINDS)[:2] == ["contract", "route_error"]
     assert len(set(PROBLEM_KINDS)) == len(PROBLEM_KINDS)
+
+
+def test_a_bench2drive_clip_uses_anno_as_its_measurements(tmp_path):
+    from test_scanner_bench2drive import CLIP, write_clip
+
+    folder = write_clip(tmp_path / "b2d", [(float(i), 0.0, 0.0, 5.0) for i in range(6)])
+    (folder / "camera" / "rgb_front" / "00004.jpg").unlink()
+    (folder / "anno" / "00005.json.gz").unlink()
+    (folder / "camera" / "rgb_front" / "00002.jpg").write_bytes(b"\x89PNG\r\n\x1a\n")
+    result = validate(tmp_path / "b2d", workers=1)
+    assert rows(result) == [  # 5 anno and 5 rgb_front files: no frame-count mismatch
+        ("bad_magic", CLIP, 2),
+        ("missing_sensor", CLIP, 4),
+        ("missing_measurements", CLIP, 5),
+    ]
+    assert result.problems["message"][1] == "no rgb_front file (rgb_front has 5 of the route's 6 frames)"
+    assert result.problems["message"][2] == "no anno file (frame seen in rgb_front)"
