@@ -15,15 +15,19 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def _shard(value: str | None) -> Any:
+    if value is None:
+        return None
     from datacur.sharding import parse_shard
 
-    return None if value is None else parse_shard(value)
+    return parse_shard(value)
 
 
 def _time(value: str | None) -> int | None:
-    from datacur.slurm import parse_time
+    if value is None:
+        return None
+    from datacur.slurm import parse_time  # submitit itself is imported only by --slurm
 
-    return None if value is None else parse_time(value)
+    return parse_time(value)
 
 
 def shard_options() -> Callable[[F], F]:
@@ -58,7 +62,6 @@ def index_verb(
     """`index_dataset` of the --shard, or with --slurm `index_on_slurm` with its settings; a usage
     error for --shard with --slurm, or a --slurm option without --slurm."""
     from datacur.indexing import index_dataset
-    from datacur.slurm import index_on_slurm
 
     if slurm and shard is not None:
         raise click.UsageError("--shard and --slurm exclude each other: --slurm makes the shards itself")
@@ -71,6 +74,8 @@ def index_verb(
         raise click.UsageError(f"{', '.join(extra)}: only with --slurm")
     if not slurm:
         return functools.partial(index_dataset, shard=shard)
+    from datacur.slurm import index_on_slurm
+
     return functools.partial(
         index_on_slurm, partition=partition, time_minutes=time_limit or 60, shards=shards or 8
     )
