@@ -19,8 +19,8 @@ import pyarrow as pa
 
 from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts, points_array
-from datacur.scanners.pdm_lite_schema import (
 from datacur.scanners.fingerprints import folder_fingerprint
+from datacur.scanners.pdm_lite_schema import (
     INFRACTION_KINDS,
     MEASUREMENT_COLUMNS,
     SENSOR_FOLDERS,
@@ -153,6 +153,11 @@ class PdmLiteScanner(Scanner):
         return [Path(path) for path in find_folders(root, _is_route_folder)]
 
     def fingerprint(self, route_dir: Path) -> str:
+        """The folder stats of a settled route (datacur.scanners.fingerprints); of a fresh one, the
+        names in every sensor folder and the size and mtime of each measurements file."""
+        settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))
+        if not fresh:
+            return settled
         listing = _listing(route_dir)
         files = sorted(frames_from_names(listing["measurements"], ".json.gz").values())
         stats = {name: _stat(f"{route_dir}/measurements/{name}") for name in files}
@@ -169,11 +174,6 @@ class PdmLiteScanner(Scanner):
             stats[file_name] = None
             kind = "missing_file" if isinstance(error, FileNotFoundError) else "unreadable"
             return NO_MEASUREMENTS, (
-        """The folder stats of a settled route (datacur.scanners.fingerprints); of a fresh one, the
-        names in every sensor folder and the size and mtime of each measurements file."""
-        settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))
-        if not fresh:
-            return settled
                 kind,
                 f"measurements/{file_name}: cannot read: {error.strerror or error}",
             )
@@ -196,6 +196,7 @@ class PdmLiteScanner(Scanner):
         town = match.group("town") if match else None
         repetition = int(match.group("repetition")) if match else None
 
+        settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))  # before the listing
         listing = _listing(route_dir)
         results_stat = _stat(f"{route_dir}/{RESULTS}")
         sensors = frames_by_folder(listing, SUFFIXES)
@@ -212,7 +213,6 @@ class PdmLiteScanner(Scanner):
                 seen = [folder for folder, found in sensors.items() if frame in found]
                 parsed.append(NO_MEASUREMENTS)
                 errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
-        settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))  # before the listing
                 continue
             measurements, problem = self._read(f"{route_dir}/measurements/{file_name}", file_name, stats)
             parsed.append(measurements)
