@@ -3,12 +3,15 @@
 A tiny WebSocket client is enough for the DevTools protocol: we send masked text frames and read
 the browser's frames. `inspect_page` loads a file, waits for the load event, checks that every
 image decoded, lists tables cut off by a scroll box (on screen and with the print style sheet),
-collects console messages, exceptions and network requests, and saves a full-page screenshot.
+collects console messages, exceptions and network requests, and saves a full-page screenshot
+(optionally with the page's scripts disabled). `click_header` clicks a table header with the mouse
+and reads the column before and after.
 """
 
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import shutil
@@ -19,6 +22,7 @@ import subprocess
 import tempfile
 import time
 import urllib.request
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,7 +52,16 @@ CLIPPED_TABLES = """
 }).map((table) => `${(table.closest("section") || {}).id}: ${(table.querySelector("th") || {}).textContent}`)
 """
 
-#: Runs in the page after load: decode every image, describe sections. The report itself has no JS.
+#: Tables, images and cards that stick out of their section's content box (section id: tag, first text).
+OVERFLOWING = """
+[...document.querySelectorAll("section table, section img, section .cards, section svg")].filter((box) => {
+  const section = box.closest("section"), style = getComputedStyle(section);
+  const right = section.getBoundingClientRect().right - parseFloat(style.paddingRight) - parseFloat(style.borderRightWidth);
+  return box.getBoundingClientRect().right > right + 0.5;
+}).map((box) => `${box.closest("section").id}: ${box.tagName.toLowerCase()} ${(box.textContent || box.alt || "").trim().slice(0, 30)}`)
+"""
+
+#: Runs in the page after load: decode every image, describe sections and tables.
 PAGE_CHECKS = """
 (async () => {
   const images = await Promise.all([...document.images].map(async (img) => {
@@ -62,9 +75,13 @@ PAGE_CHECKS = """
     height: s.getBoundingClientRect().height}));
   return {title: document.title, images, sections, scripts: document.scripts.length,
           width: document.documentElement.scrollWidth, height: document.documentElement.scrollHeight,
-          text: document.body.innerText, clipped: CLIPPED};
+          text: document.body.innerText, clipped: CLIPPED, overflowing: OVERFLOWING,
+          sort_buttons: document.querySelectorAll("th button").length,
+          tables: [...document.querySelectorAll("table")].map((t) => ({
+            section: (t.closest("section") || {}).id, sortable: t.classList.contains("sortable"),
+            rows: t.tBodies.length ? t.tBodies[0].rows.length : 0}))};
 })()
-""".replace("CLIPPED", CLIPPED_TABLES)
+""".replace("CLIPPED", CLIPPED_TABLES).replace("OVERFLOWING", OVERFLOWING)
 
 
 def find_chromium() -> str | None:
@@ -240,12 +257,12 @@ def _stop(process: subprocess.Popen) -> None:
             continue
 
 
-def inspect_page(path: Path, screenshot: Path, width: int = 1280, max_height: int = 16000) -> PageReport:
-    """Load `path` in headless Chromium, run PAGE_CHECKS, and save a full-page PNG to `screenshot`."""
+@contextlib.contextmanager
+def _session(width: int = 1280, scripts: bool = True) -> Iterator[DevTools]:
+    """A DevTools page session of a fresh headless Chromium (page scripts off when `scripts` is False)."""
     executable = find_chromium()
     if executable is None:
         raise FileNotFoundError("chromium is not installed")
-    url = Path(path).resolve().as_uri()
     # Chromium's helper processes may still touch the profile as they exit; cleanup errors are harmless.
     with tempfile.TemporaryDirectory(prefix="datacur-chromium-", ignore_cleanup_errors=True) as profile:
         process, ws_url = _start(executable, Path(profile))
@@ -260,32 +277,93 @@ def inspect_page(path: Path, screenshot: Path, width: int = 1280, max_height: in
                 deviceScaleFactor=1,
                 mobile=False,
             )
-            tools.call("Page.navigate", url=url)
-            tools.wait_for("Page.loadEventFired")
-            result = tools.call(
-                "Runtime.evaluate", expression=PAGE_CHECKS, awaitPromise=True, returnByValue=True
-            )
-            if "exceptionDetails" in result:
-                raise RuntimeError(f"page checks failed: {result['exceptionDetails']}")
-            checks = result["result"]["value"]
-            height = min(int(checks["height"]), max_height)
-            tools.call(
-                "Emulation.setDeviceMetricsOverride",
-                width=width,
-                height=height,
-                deviceScaleFactor=1,
-                mobile=False,
-            )
-            shot = tools.call("Page.captureScreenshot", format="png", captureBeyondViewport=False)
-            screenshot.write_bytes(base64.b64decode(shot["data"]))
-            # as printed: the same page with the print style sheet applied
-            tools.call("Emulation.setEmulatedMedia", media="print")
-            printed = tools.call("Runtime.evaluate", expression=CLIPPED_TABLES, returnByValue=True)
-            checks["print_clipped"] = printed["result"]["value"]
+            if not scripts:
+                tools.call("Emulation.setScriptExecutionDisabled", value=True)
+            yield tools
             tools.ws.close()
         finally:
             _stop(process)
+
+
+def _evaluate(tools: DevTools, expression: str, awaiting: bool = False):
+    result = tools.call("Runtime.evaluate", expression=expression, awaitPromise=awaiting, returnByValue=True)
+    if "exceptionDetails" in result:
+        raise RuntimeError(f"page checks failed: {result['exceptionDetails']}")
+    return result["result"].get("value")
+
+
+def inspect_page(
+    path: Path, screenshot: Path, width: int = 1280, max_height: int = 16000, scripts: bool = True
+) -> PageReport:
+    """Load `path` in headless Chromium, run PAGE_CHECKS, and save a full-page PNG to `screenshot`.
+
+    `scripts=False` loads the page with JavaScript disabled (Emulation.setScriptExecutionDisabled):
+    the checks still run, as DevTools evaluates them, but the page's own script does not.
+    """
+    url = Path(path).resolve().as_uri()
+    with _session(width, scripts) as tools:
+        tools.call("Page.navigate", url=url)
+        tools.wait_for("Page.loadEventFired")
+        checks = _evaluate(tools, PAGE_CHECKS, awaiting=True)
+        height = min(int(checks["height"]), max_height)
+        tools.call(
+            "Emulation.setDeviceMetricsOverride",
+            width=width,
+            height=height,
+            deviceScaleFactor=1,
+            mobile=False,
+        )
+        shot = tools.call("Page.captureScreenshot", format="png", captureBeyondViewport=False)
+        screenshot.write_bytes(base64.b64decode(shot["data"]))
+        # as printed: the same page with the print style sheet applied
+        tools.call("Emulation.setEmulatedMedia", media="print")
+        checks["print_clipped"] = _evaluate(tools, CLIPPED_TABLES)
     return _summarise(checks, tools.events, url, screenshot)
+
+
+#: The texts of one column of a table's body rows, and the header cells' aria-sort.
+COLUMN_TEXTS = """
+((table, column) => ({
+  cells: [...table.tBodies[0].rows].map((row) => row.cells[column].textContent.trim()),
+  sort: [...table.tHead.rows[0].cells].map((th) => th.getAttribute("aria-sort")),
+  footer: table.tFoot ? [...table.tFoot.rows[0].cells].map((cell) => cell.textContent.trim()) : null,
+}))(document.querySelector(SELECTOR), COLUMN)
+"""
+
+#: Scrolls a header cell into view and gives the centre of its button (or of the cell) in the viewport.
+HEADER_CENTRE = """
+((th) => {
+  th.scrollIntoView({block: "center"});
+  const box = (th.querySelector("button") || th).getBoundingClientRect();
+  return {x: box.left + box.width / 2, y: box.top + box.height / 2};
+})(document.querySelector(SELECTOR).tHead.rows[0].cells[COLUMN])
+"""
+
+
+def click_header(path: Path, selector: str, column: int, clicks: int = 1) -> list[dict]:
+    """Load `path`, click the header of `column` of the table `selector` with the mouse `clicks` times
+    (Input.dispatchMouseEvent at the header's centre); the column's texts before and after each click."""
+    with _session() as tools:
+        tools.call("Page.navigate", url=Path(path).resolve().as_uri())
+        tools.wait_for("Page.loadEventFired")
+        fill = lambda text: text.replace("SELECTOR", json.dumps(selector)).replace("COLUMN", str(column))  # noqa: E731
+        seen = [_evaluate(tools, fill(COLUMN_TEXTS))]
+        for _ in range(clicks):
+            centre = _evaluate(tools, fill(HEADER_CENTRE))
+            for kind in ("mousePressed", "mouseReleased"):
+                tools.call(
+                    "Input.dispatchMouseEvent",
+                    type=kind,
+                    x=centre["x"],
+                    y=centre["y"],
+                    button="left",
+                    clickCount=1,
+                )
+            seen.append(_evaluate(tools, fill(COLUMN_TEXTS)))
+        errors = [e for e in tools.events if e["method"] == "Runtime.exceptionThrown"]
+        if errors:
+            raise RuntimeError(f"the page threw: {errors}")
+    return seen
 
 
 def _summarise(checks: dict, events: list[dict], url: str, screenshot: Path) -> PageReport:

@@ -20,7 +20,17 @@ from datacur.report import aggregate, default_output, write_report
 from datacur.report.html import size
 from datacur.synth import synthesize
 
-SECTIONS = ["overview", "routes", "scenarios", "speed", "label-changes", "problems"]
+SECTIONS = [
+    "overview",
+    "routes",
+    "metrics",
+    "scenarios",
+    "map",
+    "speed",
+    "profile",
+    "label-changes",
+    "problems",
+]
 
 
 class Page(HTMLParser):
@@ -45,6 +55,7 @@ class Page(HTMLParser):
             self.images.append(attrs)
         elif tag == "script":
             self.scripts += 1
+            assert "src" not in attrs
         for name in ("src", "href"):
             value = attrs.get(name) or ""
             if value and not value.startswith(("data:", "#")):
@@ -96,9 +107,9 @@ def test_report_has_every_section_and_is_self_contained(compared):
     summary, text, _ = compared
     page = Page(text)
     ids = [section_id for section_id, _ in page.sections]
-    assert ids == [*SECTIONS[:5], "compare", "problems"]
+    assert ids == [*SECTIONS[:8], "compare", "problems"]
     assert [title for _, title in page.sections] == summary.sections
-    assert page.scripts == 0
+    assert page.scripts == 1  # the inline table-sorting script (no src)
     assert page.references == []  # everything inline: no file, no URL
     assert not re.search(r"url\(|@import|https?://(?!www\.w3\.org)", text.split("<body>")[0])
     assert len(page.images) >= 15
@@ -308,7 +319,7 @@ def test_compare_with_a_keep_all_manifest_counts_its_kept_frames(dataset, tmp_pa
     args = ["report", str(dataset["raw"]), "--compare", str(dataset["keep_all"]), "-o", str(out)]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
-    assert f" frames against {kept:,} kept, 7 sections" in result.output
+    assert f" frames against {kept:,} kept, {len(summary.sections)} sections" in result.output
 
 
 def routes_drop_table(text: str) -> dict[str, int]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 
 import pytest
-from browser import find_chromium, inspect_page
+from browser import click_header, find_chromium, inspect_page
 from click.testing import CliRunner
 
 from datacur.cli import cli
@@ -23,7 +23,30 @@ pytestmark = pytest.mark.skipif(
     "without it the report cannot be checked in a browser",
 )
 
-SECTIONS = ["overview", "routes", "scenarios", "speed", "label-changes", "compare", "problems"]
+SECTIONS = [
+    "overview",
+    "routes",
+    "metrics",
+    "scenarios",
+    "map",
+    "speed",
+    "profile",
+    "label-changes",
+    "compare",
+    "problems",
+]
+TITLES = [
+    "Overview",
+    "Routes",
+    "Driving scores",
+    "Scenarios",
+    "Route map",
+    "Speed labels",
+    "Column profile",
+    "Label changes",
+    "Before and after filtering",
+    "Data problems",
+]
 
 
 @pytest.fixture(scope="module")
@@ -55,16 +78,7 @@ def seen(report):
 def test_sections_render_in_order_with_headings(seen):
     sections = seen.checks["sections"]
     assert [s["id"] for s in sections] == SECTIONS
-    titles = [s["title"] for s in sections]
-    assert titles == [
-        "Overview",
-        "Routes",
-        "Scenarios",
-        "Speed labels",
-        "Label changes",
-        "Before and after filtering",
-        "Data problems",
-    ]
+    assert [s["title"] for s in sections] == TITLES
     assert all(s["height"] > 150 for s in sections)
     assert seen.checks["title"] == "datacur report: raw.parquet"
 
@@ -79,12 +93,69 @@ def test_every_image_decodes_and_is_shown(seen, report):
         assert image["shown"] > 300, image  # laid out at a readable size
 
 
-def test_no_errors_no_network_no_script(seen):
+def test_no_errors_no_network_one_inline_script(seen):
     assert seen.console_errors == []
     assert seen.exceptions == []
     assert seen.log_errors == []
     assert seen.requests == []
-    assert seen.checks["scripts"] == 0
+    assert seen.checks["scripts"] == 1  # the table-sorting script, inline
+
+
+def test_nothing_sticks_out_of_its_section(seen):
+    """No table, image or row of cards is wider than its section's content box."""
+    assert seen.checks["overflowing"] == []
+
+
+def test_the_new_sections_show_their_parts(seen, report):
+    text = report.read_text(encoding="utf-8")
+    shown = {image["alt"][:40] for image in seen.checks["images"]}
+    assert any(alt.startswith("Route paths per town") for alt in shown)
+    assert any(alt.startswith("Infractions per km driven by kind") for alt in shown)
+    page = seen.checks["text"]
+    for phrase in (
+        "DS^ = RC × I (pooled)",
+        "all routes",
+        "Correlation of the main labels",
+        "kind: valid when",
+    ):
+        assert phrase in page
+    profile = text[text.index('<section id="profile">') :]
+    assert profile.count("<svg ") >= 10  # a sparkline per profiled column
+
+
+def test_main_tables_are_sortable(seen):
+    tables = seen.checks["tables"]
+    sortable = {t["section"] for t in tables if t["sortable"]}
+    assert {"metrics", "scenarios", "speed", "profile", "compare", "problems"} <= sortable
+    assert seen.checks["sort_buttons"] > 30  # every header of a sortable table became a button
+
+
+def test_clicking_a_header_sorts_the_table(report):
+    """A mouse click on the scenario table's "frames" header sorts ascending, a second descending."""
+    before, first, second = click_header(report, "#scenarios table.sortable", 2, clicks=2)
+    numbers = [[int(cell.replace(",", "")) for cell in state["cells"]] for state in (before, first, second)]
+    assert numbers[0] == sorted(numbers[0], reverse=True)  # written most frequent first
+    assert numbers[1] == sorted(numbers[0]) and first["sort"][2] == "ascending"
+    assert numbers[2] == sorted(numbers[0], reverse=True) and second["sort"][2] == "descending"
+    # the metrics table (written by scenario name) sorted by its DS column; its "all routes" row stays below
+    before, after = click_header(report, "#metrics table.sortable", 3)
+    assert after["cells"] == sorted(before["cells"], key=float) != before["cells"]
+    assert after["footer"] == before["footer"] and after["footer"][0] == "all routes"
+
+
+def test_the_page_reads_with_scripts_disabled(report, tmp_path):
+    """JavaScript off: every section, image and table row is there; headers stay plain text."""
+    off = inspect_page(report, tmp_path / "noscript.png", scripts=False)
+    assert [s["id"] for s in off.checks["sections"]] == SECTIONS
+    assert off.checks["sort_buttons"] == 0
+    assert all(image["error"] is None and image["width"] > 100 for image in off.checks["images"])
+    assert off.checks["overflowing"] == [] and off.checks["width"] <= 1280
+    assert off.exceptions == [] and off.console_errors == []
+    on = inspect_page(report, tmp_path / "script.png")
+    rows = lambda seen: [(t["section"], t["rows"]) for t in seen.checks["tables"]]  # noqa: E731
+    assert rows(off) == rows(on)
+    for phrase in ("Driving scores", "Route map", "Column profile", "all routes", "frames"):
+        assert phrase in off.checks["text"]
 
 
 def test_page_fits_the_window_and_reads(seen):

@@ -1,8 +1,10 @@
-"""`write_report`: one self-contained HTML page of a manifest's statistics (inline SVG charts and CSS, no
-script, no network), optionally comparing it with another manifest (e.g. raw vs filtered).
+"""`write_report`: one self-contained HTML page of a manifest's statistics (inline SVG charts and CSS, a
+few lines of inline script to sort tables, no network), optionally comparing it with another manifest
+(e.g. raw vs filtered).
 
-The work is aggregation (datacur.report.aggregate / changes) into small tables, charts drawn from
-those (plots), and HTML composed with the stdlib (html); sections live in sections / filter_sections.
+The work is aggregation (datacur.report.aggregate / changes / profile / routemap, datacur.metrics)
+into small tables, charts drawn from those (plots), and HTML composed with the stdlib (html); sections
+live in sections / quality_sections / filter_sections.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from datacur._version import __version__
 from datacur.atomic import check_output_file, write_bytes_atomically
 from datacur.filters import label_change as label_change_filter
 from datacur.manifest import read_manifest, read_metadata, require_columns, require_rows
-from datacur.report import aggregate, changes, filter_sections, sections
+from datacur.report import aggregate, changes, filter_sections, profile, quality_sections, sections
 from datacur.report.context import Context
 from datacur.report.html import page
 from datacur.report.presets_section import presets_section
@@ -33,8 +35,9 @@ __all__ = ["ReportSummary", "default_output", "write_report"]
 #: Columns the report needs in every manifest.
 REQUIRED = ("route", "scenario", "town", "frame", "valid", "speed", "target_speed", "brake")
 
-#: Columns read when present (everything the sections use; sensor paths and poses are skipped).
+#: Columns read when present (everything the sections use; sensor paths are skipped).
 OPTIONAL = (
+    *(rule.name for rule in profile.RULES),
     "root",
     "repetition",
     "error",
@@ -175,8 +178,11 @@ def render_report(
     builders = [
         ("overview", sections.overview_section),
         ("routes", sections.routes_section),
+        ("driving scores", quality_sections.metrics_section),
         ("scenarios", sections.scenarios_section),
+        ("route map", quality_sections.map_section),
         ("speed labels", sections.speed_section),
+        ("column profile", quality_sections.profile_section),
         ("label changes", filter_sections.label_change_section),
     ]
     if presets:
@@ -192,7 +198,9 @@ def render_report(
     compared = f" compared with {ctx.other_path}" if ctx.other_path else ""
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     subtitle = f"{ctx.path}{compared} · {ctx.frame.height:,} frames · generated {stamp}"
-    footer = f"datacur {__version__} · self-contained page: no script, no network"
+    footer = (
+        f"datacur {__version__} · self-contained page: no network; tables sort with a click (inline script)"
+    )
     return page(f"datacur report: {name}", subtitle, built, footer), [s.title for s in built]
 
 

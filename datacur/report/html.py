@@ -1,4 +1,5 @@
-"""HTML building blocks of the report (stdlib only): one page, inline CSS, images as data URIs, no script.
+"""HTML building blocks of the report (stdlib only): one page, inline CSS, images as data URIs, and
+one short inline script that makes tables sortable (the page reads the same without it).
 
 Every function returns an HTML string with all text escaped; callers compose them.
 """
@@ -51,6 +52,19 @@ code.path { white-space: normal; overflow-wrap: anywhere; }
 table.facts th { background: none; color: var(--muted); font-weight: normal; }
 .scroll { max-height: 420px; overflow: auto; border: 1px solid var(--line); }
 .scroll table { margin: 0; }
+table.sortable th button { font: inherit; color: inherit; background: none; border: 0; padding: 0;
+                           cursor: pointer; text-align: inherit; white-space: nowrap; }
+table.sortable th button::after { content: " \\2195"; color: var(--muted); font-size: 11px; }
+table.sortable th[aria-sort=ascending] button::after { content: " \\25B2"; color: var(--blue); }
+table.sortable th[aria-sort=descending] button::after { content: " \\25BC"; color: var(--blue); }
+tfoot td { border-top: 2px solid var(--line); font-weight: 600; }
+td.spark { padding-top: 2px; padding-bottom: 0; }
+td.spark svg { display: block; }
+table.matrix th, table.matrix td { padding: 3px 6px; font-size: 12px; }
+table.matrix thead th { white-space: normal; max-width: 80px; vertical-align: bottom; }
+table.matrix td { text-align: right; font-variant-numeric: tabular-nums; min-width: 48px; }
+.legend { font-size: 12.5px; color: var(--muted); }
+.swatch { display: inline-block; width: 22px; height: 4px; vertical-align: middle; margin: 0 4px 0 10px; }
 footer { color: var(--muted); font-size: 12px; text-align: center; padding: 0 0 24px; }
 @media (max-width: 900px) { .grid { grid-template-columns: 1fr; } }
 @media print { body { background: #fff; } nav { display: none; }
@@ -73,9 +87,44 @@ PAGE = Template("""<!doctype html>
 $sections
 </div></main>
 <footer>$footer</footer>
+<script>$script</script>
 </body>
 </html>
 """)
+
+
+#: Click a header of a `table.sortable` to sort its body by that column (again: the other way).
+#: A cell sorts by its `data-sort` attribute, else by its text read as a number when it starts with
+#: one ("1,234", "12.5%", "3.1×"), else as text; empty and "–" cells go last either way. Without
+#: script the headers stay plain text and the rows keep the order they were written in.
+SORT_SCRIPT = r"""
+document.querySelectorAll("table.sortable").forEach((table) => {
+  const header = table.tHead.rows[0], body = table.tBodies[0];
+  const key = (row, column) => {
+    const cell = row.cells[column], text = (cell.dataset.sort ?? cell.textContent).trim();
+    const number = parseFloat(text.replace(/[,%\u00d7\s]/g, "").replace("\u2212", "-"));
+    return text === "" || text === "\u2013" ? null : Number.isNaN(number) ? text.toLowerCase() : number;
+  };
+  [...header.cells].forEach((th, column) => {
+    const button = document.createElement("button");
+    button.type = "button";
+    button.append(...th.childNodes);
+    th.append(button);
+    button.addEventListener("click", () => {
+      const order = th.getAttribute("aria-sort") === "ascending" ? -1 : 1;
+      for (const cell of header.cells) cell.removeAttribute("aria-sort");
+      th.setAttribute("aria-sort", order > 0 ? "ascending" : "descending");
+      const rows = [...body.rows].map((row, index) => [key(row, column), index, row]);
+      rows.sort(([a, i], [b, j]) => {
+        if (a === null || b === null) return a === b ? i - j : a === null ? 1 : -1;
+        if (typeof a !== typeof b) return (typeof a === "number" ? -1 : 1) * order;
+        return (a < b ? -1 : a > b ? 1 : i - j) * order;
+      });
+      body.append(...rows.map(([, , row]) => row));
+    });
+  });
+});
+"""
 
 
 @dataclass(frozen=True)
@@ -98,7 +147,13 @@ def page(title: str, subtitle: str, sections: Sequence[Section], footer: str) ->
         f'<section id="{esc(s.id)}">\n<h2>{esc(s.title)}</h2>\n{s.body}\n</section>' for s in sections
     )
     return PAGE.substitute(
-        title=esc(title), subtitle=esc(subtitle), css=CSS, nav=nav, sections=body, footer=esc(footer)
+        title=esc(title),
+        subtitle=esc(subtitle),
+        css=CSS,
+        nav=nav,
+        sections=body,
+        footer=esc(footer),
+        script=SORT_SCRIPT,
     )
 
 
@@ -133,23 +188,37 @@ def table(
     numeric: Sequence[bool] | None = None,
     scroll: bool = False,
     wide: bool = False,
+    sortable: bool = True,
+    footer: Sequence[object] | None = None,
 ) -> str:
-    """A table; cells are escaped unless wrapped in `Raw`; `numeric` columns are right-aligned."""
+    """A table; cells are escaped unless wrapped in `Raw`; `numeric` columns are right-aligned.
+
+    `sortable` tables get clickable headers from SORT_SCRIPT; a `footer` row (e.g. the totals)
+    stays below the body when it is sorted.
+    """
     numeric = list(numeric or [False] * len(headers))
     head = "".join(
         f'<th class="num">{esc(h)}</th>' if n else f"<th>{esc(h)}</th>"
         for h, n in zip(headers, numeric, strict=True)
     )
-    body = []
-    for row in rows:
-        cells = "".join(
-            f'<td class="num">{_cell(c)}</td>' if n else f"<td>{_cell(c)}</td>"
-            for c, n in zip(row, numeric, strict=True)
-        )
-        body.append(f"<tr>{cells}</tr>")
-    css = ' class="wide"' if wide or scroll else ""
-    markup = f"<table{css}><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+    body = [_row(row, numeric) for row in rows]
+    classes = " ".join(name for name, on in (("wide", wide or scroll), ("sortable", sortable)) if on)
+    css = f' class="{classes}"' if classes else ""
+    foot = f"<tfoot>{_row(footer, numeric)}</tfoot>" if footer is not None else ""
+    markup = f"<table{css}><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody>{foot}</table>"
     return f'<div class="scroll">{markup}</div>' if scroll else markup
+
+
+def _row(row: Sequence[object], numeric: Sequence[bool]) -> str:
+    cells = "".join(_td(c, n) for c, n in zip(row, numeric, strict=True))
+    return f"<tr>{cells}</tr>"
+
+
+def _td(value: object, numeric: bool) -> str:
+    classes = " ".join(c for c, on in (("num", numeric), ("spark", isinstance(value, Sparkline))) if on)
+    css = f' class="{classes}"' if classes else ""
+    sort = f' data-sort="{esc(value.key)}"' if isinstance(value, Sortable) else ""
+    return f"<td{css}{sort}>{_cell(value)}</td>"
 
 
 def facts(items: Iterable[tuple[str, object]]) -> str:
@@ -160,6 +229,41 @@ def facts(items: Iterable[tuple[str, object]]) -> str:
 
 class Raw(str):
     """Trusted HTML that `table` inserts as is."""
+
+
+class Sparkline(Raw):
+    """An inline SVG chart in a table cell."""
+
+
+class Sortable(str):
+    """Cell text that sorts by `key` (e.g. a range "0 – 20" by its low end)."""
+
+    key: str
+
+    def __new__(cls, text: str, key: object) -> Sortable:
+        made = super().__new__(cls, text)
+        made.key = str(key)
+        return made
+
+
+def sparkline(
+    heights: Sequence[float], label: str, width: int = 120, height: int = 22, color: str = "#3467a6"
+) -> Sparkline:
+    """A small bar chart (one bar per value, scaled to the largest) as inline SVG with a title."""
+    top = max([float(h) for h in heights] + [0.0])
+    step = width / max(len(heights), 1)
+    bars = "".join(
+        f'<rect x="{i * step:.1f}" y="{height - max(h / top * height, 0.8 if h > 0 else 0):.1f}" '
+        f'width="{max(step - 1, 0.8):.1f}" height="{max(h / top * height, 0.8 if h > 0 else 0):.1f}"/>'
+        for i, h in enumerate(heights)
+        if h > 0 and top > 0
+    )
+    return Sparkline(
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+        f'viewBox="0 0 {width} {height}" role="img" aria-label="{esc(label)}"><title>{esc(label)}</title>'
+        f'<rect x="0" y="{height - 0.5}" width="{width}" height="0.5" fill="#dfe3e8"/>'
+        f'<g fill="{esc(color)}">{bars}</g></svg>'
+    )
 
 
 def _cell(value: object) -> str:

@@ -7,6 +7,7 @@ figure. One palette and one axis style keep the page consistent.
 from __future__ import annotations
 
 import io
+import re
 from collections.abc import Sequence
 from typing import cast
 
@@ -26,6 +27,9 @@ from matplotlib.ticker import (
     NullLocator,
     PercentFormatter,
 )
+
+from datacur.report import routemap
+from datacur.report.routemap import TownPaths
 
 BLUE = "#3467a6"
 ORANGE = "#e0863a"
@@ -107,8 +111,10 @@ def hbar(
     reference_label: str | None = None,
     width: float = HALF,
     notes: Sequence[str | None] | None = None,
+    value_format: str | None = None,
 ) -> bytes:
-    """Horizontal bars, first label on top, each bar labelled with its value (and its note, if any)."""
+    """Horizontal bars, first label on top, each bar labelled with its value (and its note, if any);
+    `value_format` (e.g. ".3f") labels non-integer values such as rates."""
     count = max(len(labels), 1)
     figure, ax = _figure(width, 0.7 + 0.24 * count)
     positions = np.arange(len(labels))
@@ -120,6 +126,8 @@ def hbar(
     if percent:
         ax.xaxis.set_major_formatter(PercentFormatter(1.0, decimals=0))
         text = [f"{v:.1%}" for v in values]
+    elif value_format is not None:
+        text = [format(v, value_format) for v in values]
     else:
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.xaxis.set_major_formatter(FuncFormatter(_thousands))
@@ -361,6 +369,54 @@ def _strip_colors(table: pl.DataFrame) -> tuple[npt.NDArray[np.float64], list[Pa
     if not present.all():
         legend.append(Patch(facecolor="white", edgecolor=GREY, label="not in this manifest"))
     return rgb, legend
+
+
+#: Colours of the route map: paths the compared manifest keeps, drops, or (without one) every path.
+MAP_KEPT = BLUE
+MAP_DROPPED = "#c3cad2"
+
+
+def route_map(towns: Sequence[TownPaths], columns: int = 4) -> bytes:
+    """One small panel per town with every route's thinned x / y path, coloured kept / dropped
+    where the kept shares are known, else in one colour (world x / y in metres, equal scales)."""
+    columns = max(1, min(columns, len(towns)))
+    rows = max(1, -(-len(towns) // columns))
+    side = FULL / columns
+    height = side * rows
+    # fixed margins, not the constrained layout: laying out a dozen panels' ticks would double the time
+    figure = Figure(figsize=(FULL, height))
+    spacing = {"left": 0.055, "right": 0.99, "bottom": 0.3 / height, "top": 1 - 0.3 / height}
+    grid = figure.subplots(
+        rows, columns, squeeze=False, gridspec_kw={**spacing, "wspace": 0.3, "hspace": 0.3}
+    )
+    axes: list[Axes] = list(grid.ravel())
+    known = any(bool(np.isfinite(town.kept).any()) for town in towns)
+    for ax, town in zip(axes, towns, strict=False):
+        layers = [(False, MAP_DROPPED, 0.9), (True, MAP_KEPT, 1.1)] if known else [(None, BLUE, 1.0)]
+        for kept, color, width in layers:
+            x, y = routemap.runs(town, kept)
+            ax.plot(x, y, color=color, linewidth=width, solid_capstyle="round")
+        ax.set_aspect("equal", adjustable="datalim")
+        routes = f"{town.routes:,} route" + ("s" if town.routes != 1 else "")
+        ax.set_title(f"{town.town} · {routes}", fontsize=8.5, color=INK, loc="left")
+        ax.tick_params(labelsize=6.5, colors=GREY, length=2)
+        ax.xaxis.set_major_locator(MaxNLocator(3))
+        ax.yaxis.set_major_locator(MaxNLocator(3))
+        for spine in ax.spines.values():
+            spine.set_color(LIGHT)
+    for ax in axes[len(towns) :]:
+        ax.set_visible(False)
+    return _round_paths(render(figure))
+
+
+_PATH_DATA = re.compile(rb' d="([^"]*)"')
+_LONG_DECIMAL = re.compile(rb"(\.\d\d)\d+")
+
+
+def _round_paths(svg: bytes) -> bytes:
+    """The SVG with its path coordinates (in points) rounded to 1/100 pt: matplotlib writes six
+    decimals, which a route map's thousands of points would carry for nothing."""
+    return _PATH_DATA.sub(lambda m: b' d="' + _LONG_DECIMAL.sub(rb"\1", m.group(1)) + b'"', svg)
 
 
 def waterfall(steps: Sequence[str], rows_in: Sequence[int], dropped: Sequence[int], rows_out: int) -> bytes:
