@@ -167,13 +167,13 @@ def test_shard_slurm_reads_the_array_variables(dataset, tmp_path):
 def test_a_killed_worker_exits_1_with_one_line(tmp_path):
     import threading
 
-    from test_indexing import _kill_the_first_worker
+    from test_indexing import _children, _kill_the_first_worker
 
     from datacur.synth import synthesize
 
     synthesize(tmp_path / "data", routes=8, seed=0, faults=False, frames=(40, 40), sensors=())
     stop = threading.Event()
-    killer = threading.Thread(target=_kill_the_first_worker, args=(stop,))
+    killer = threading.Thread(target=_kill_the_first_worker, args=(stop, _children()))
     killer.start()
     try:
         result = run("index", tmp_path / "data", "-o", tmp_path / "m.parquet", "--workers", "2", "-q")

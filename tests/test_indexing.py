@@ -372,17 +372,24 @@ def test_a_different_scanner_version_reads_every_route(dataset, tmp_path):
 # --- a worker killed mid-run ------------------------------------------------------------------------
 
 
-def _kill_the_first_worker(stop):
+def _kill_the_first_worker(stop, before=frozenset()):
+    """Kill (SIGKILL) the first child process started after `before` (pids), once one appears."""
     import multiprocessing
     import signal
     import time
 
     while not stop.is_set():
-        children = multiprocessing.active_children()
+        children = [child for child in multiprocessing.active_children() if child.pid not in before]
         if children:
             os.kill(children[0].pid, signal.SIGKILL)
             return
         time.sleep(0.005)
+
+
+def _children():
+    import multiprocessing
+
+    return frozenset(child.pid for child in multiprocessing.active_children())
 
 
 def test_a_killed_worker_fails_the_run_and_leaves_the_old_manifest(tmp_path):
@@ -397,8 +404,8 @@ def test_a_killed_worker_fails_the_run_and_leaves_the_old_manifest(tmp_path):
     out = tmp_path / "out" / "m.parquet"
     index_dataset([old], out, workers=1)  # a manifest of other data: every route is read
     before = out.read_bytes()
-    stop = threading.Event()
-    killer = threading.Thread(target=_kill_the_first_worker, args=(stop,))
+    stop, existing = threading.Event(), _children()  # (children of other tests may still be around)
+    killer = threading.Thread(target=_kill_the_first_worker, args=(stop, existing))
     killer.start()
     try:
         with pytest.raises(ScanError, match="a worker process died"):
@@ -408,6 +415,4 @@ def test_a_killed_worker_fails_the_run_and_leaves_the_old_manifest(tmp_path):
         killer.join()
     assert out.read_bytes() == before
     assert sorted(p.name for p in out.parent.iterdir()) == ["m.parquet"]  # no partial output
-    import multiprocessing
-
-    assert multiprocessing.active_children() == []  # the other worker was stopped too
+    assert _children() <= existing  # the other worker was stopped too
