@@ -42,4 +42,7 @@ def test_make_demo_commands_produce_every_output(tmp_path):
     weights = json.loads((demo / "weights.json").read_text())
     assert weights["frames"] == filtered.height and len(weights["weights"]) == 8
     html = (demo / "report.html").read_text()
-    assert "<script" not in html and html.count("<section") >= 7
+    # self-contained: the only script is the page's own inline table sorting, nothing is loaded
+    assert "<script src" not in html and html.count("<script") == 1
+    assert not re.search(r'(src|href)="https?://', html)
+    assert html.count("<section") >= 7
