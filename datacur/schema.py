@@ -26,6 +26,10 @@ INFRACTION_KINDS = (
     "route_timeout",
 )
 
+#: What an expert slows down or stops for (a manifest's `reaction_kind` column; docs/manifest.md),
+#: in the order the style statistics and the report list them: pedestrians first.
+REACTION_KINDS = ("walker", "vehicle", "static", "traffic_light", "stop_sign")
+
 
 def base_fields() -> list[pa.Field]:
     """Arrow fields of the required columns, plus `error_kind` and `root` that every scanner fills."""

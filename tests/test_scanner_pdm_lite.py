@@ -325,3 +325,142 @@ def test_disk_bytes_counts_every_frame_file_and_the_results(tmp_path):
         path.stat().st_size for path in folder.rglob("*") if path.is_file() and path.name != "notes.txt"
     )
     assert info["disk_bytes"] == expected
+
+
+# --- reaction columns (docs/manifest.md, "Reaction columns") ---------------------------------------
+
+SAMPLES = Path(__file__).resolve().parent / "data"
+REAL_BOXES = json.loads((SAMPLES / "pdm-lite" / "boxes_real_frame_partial.json").read_text())
+REACTION = ("reaction_kind", "reaction_object_id", "reaction_distance", "reaction_points")
+
+
+def _sample_type_ids() -> set[str]:
+    """Every CARLA type id in the real samples (measurements, boxes, Bench2Drive anno)."""
+    anno = json.loads((SAMPLES / "bench2drive" / "anno_real_frame_excerpt.json").read_text())
+    boxes = [*REAL_BOXES, *anno["bounding_boxes"]]
+    return {sample_measurements()["speed_reduced_by_obj_type"]} | {
+        b["type_id"] for b in boxes if "type_id" in b
+    }
+
+
+def reactions(tmp_path, boxes=None, frames=1, **overrides):
+    """Scan a route whose frames react as `overrides` say; `boxes`: a document (or bytes) per frame."""
+    folder = write_route(tmp_path, ROUTE, frames=frames, results=results(), **overrides)
+    if boxes is not None:
+        (folder / "boxes").mkdir()
+        for index, document in enumerate(boxes):
+            path = folder / "boxes" / f"{index:04d}.json.gz"
+            if isinstance(document, bytes):
+                path.write_bytes(document)
+            elif document is not None:
+                write_json_gz(path, document)
+    rows, _ = scan(tmp_path)
+    return [{key: row[key] for key in REACTION} for row in rows]
+
+
+def test_real_sample_frame_reacts_to_the_car_in_its_boxes(tmp_path):
+    sample = sample_measurements()
+    [row] = reactions(tmp_path, [REAL_BOXES])
+    car = next(box for box in REAL_BOXES if box["class"] == "car")
+    assert sample["speed_reduced_by_obj_id"] == car["id"]
+    assert row == {
+        "reaction_kind": "vehicle",
+        "reaction_object_id": car["id"],
+        "reaction_distance": sample["speed_reduced_by_obj_distance"],
+        "reaction_points": car["num_points"],  # 55 LiDAR hits
+    }
+
+
+@pytest.mark.parametrize(
+    ("type_id", "kind"),
+    [
+        ("walker.pedestrian.0012", "walker"),
+        ("vehicle.bh.crossbike", "vehicle"),  # bicycles are vehicles in CARLA
+        ("static.prop.constructioncone", "static"),
+        ("traffic.traffic_light", "traffic_light"),
+        ("traffic.stop", "stop_sign"),
+        ("traffic.speed_limit.30", None),  # no known family and no hazard flag: no reaction
+        (None, None),
+    ],
+)
+def test_kind_of_each_type_id_family(tmp_path, type_id, kind):
+    [row] = reactions(tmp_path, speed_reduced_by_obj_type=type_id)
+    assert row["reaction_kind"] == kind
+    if kind is None:
+        assert row == dict.fromkeys(REACTION)
+
+
+def test_every_type_id_family_in_the_samples_has_a_kind(tmp_path):
+    from datacur.scanners.pdm_lite import _type_kind
+
+    found = _sample_type_ids()
+    assert found == {"vehicle.lincoln.mkz_2020"}  # the samples hold one family; the others above
+    assert {type_id: _type_kind(type_id) for type_id in found} == {"vehicle.lincoln.mkz_2020": "vehicle"}
+
+
+@pytest.mark.parametrize(
+    ("flags", "kind", "object_id"),
+    [
+        ({"walker_hazard": True, "walker_affecting_id": 77, "vehicle_hazard": True}, "walker", 77),
+        ({"vehicle_hazard": True, "vehicle_affecting_id": 216}, "vehicle", 216),
+        ({"light_hazard": True}, "traffic_light", None),
+        ({"stop_sign_hazard": True}, "stop_sign", None),
+    ],
+)
+def test_hazard_flags_give_the_kind_without_a_type_id(tmp_path, flags, kind, object_id):
+    overrides = {"speed_reduced_by_obj_type": None, "speed_reduced_by_obj_id": None} | flags
+    [row] = reactions(tmp_path, [REAL_BOXES], speed_reduced_by_obj_distance=None, **overrides)
+    assert (row["reaction_kind"], row["reaction_object_id"]) == (kind, object_id)
+    if object_id == 216:  # the car of the boxes: its points, and its distance as the measurements have none
+        assert row["reaction_points"] == 55 and row["reaction_distance"] == pytest.approx(15.00003, abs=1e-4)
+
+
+def test_type_id_wins_over_the_flags(tmp_path):
+    [row] = reactions(tmp_path, walker_hazard=True, walker_affecting_id=5)
+    assert (row["reaction_kind"], row["reaction_object_id"]) == ("vehicle", 216)
+
+
+def test_points_are_null_when_boxes_are_missing_broken_or_lack_the_id(tmp_path):
+    without_car = [box for box in REAL_BOXES if box["class"] != "car"]
+    hidden = [dict(box, num_points=0) if box["class"] == "car" else box for box in REAL_BOXES]
+    documents = [
+        REAL_BOXES,
+        None,  # no boxes file for this frame
+        b"not gzip",
+        gzip.compress(b'[{"id": 216, "num_points":', mtime=0),  # truncated JSON
+        {"id": 216},  # not a list
+        without_car,  # the id is not in the boxes
+        [dict(box, num_points="many") for box in REAL_BOXES],  # not a number
+        hidden,  # in the boxes, not seen by the LiDAR
+    ]
+    rows = reactions(tmp_path, documents, frames=len(documents))
+    assert [row["reaction_points"] for row in rows] == [55, None, None, None, None, None, None, 0]
+    assert all(
+        row["reaction_kind"] == "vehicle" and row["reaction_distance"] == 15.000029563903809 for row in rows
+    )
+
+
+def test_no_boxes_folder_at_all_is_null_points_and_valid_frames(tmp_path):
+    rows, info = scan_route_with(tmp_path)
+    assert [row["reaction_points"] for row in rows] == [None, None]
+    assert all(row["valid"] for row in rows) and info["invalid_frames"] == 0
+
+
+def scan_route_with(tmp_path):
+    write_route(tmp_path, ROUTE, frames=2, results=results())
+    return scan(tmp_path)
+
+
+def test_boxes_are_read_only_for_frames_reacting_to_an_object_with_points(tmp_path):
+    # every boxes file counts 9 points for id 216: a frame whose boxes were read would show them
+    counted = [dict(box, num_points=9) for box in REAL_BOXES]
+    folder = write_route(tmp_path, ROUTE, frames=4, results=results())
+    (folder / "boxes").mkdir()
+    for index, type_id in enumerate(["vehicle.audi.a2", None, "traffic.traffic_light", "traffic.stop"]):
+        path = folder / "measurements" / f"{index:04d}.json.gz"
+        write_json_gz(path, sample_measurements() | {"speed_reduced_by_obj_type": type_id})
+        write_json_gz(folder / "boxes" / f"{index:04d}.json.gz", counted)
+    rows, _ = scan(tmp_path)
+    assert [row["reaction_kind"] for row in rows] == ["vehicle", None, "traffic_light", "stop_sign"]
+    assert [row["reaction_points"] for row in rows] == [9, None, None, None]
+    assert [row["reaction_object_id"] for row in rows] == [216, None, 216, 216]

@@ -11,6 +11,7 @@ import math
 import operator
 import os
 import re
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,10 @@ from datacur.scanners.fingerprints import folder_fingerprint
 from datacur.scanners.pdm_lite_schema import (
     INFRACTION_KINDS,
     MEASUREMENT_COLUMNS,
+    REACTION_FLAGS,
+    REACTION_KEYS,
+    REACTION_POINT_KINDS,
+    REACTION_TYPE_FAMILIES,
     SENSOR_FOLDERS,
     pdm_lite_schema,
 )
@@ -50,12 +55,23 @@ LABEL_TYPES = {
     "brake": bool | None,
     "route": list[tuple[float, float]] | None,
 }
-KEPT_KEYS = (*LABEL_TYPES, "pos_global", *(key for key, _, _ in MEASUREMENT_COLUMNS))
+KEPT_KEYS = (*LABEL_TYPES, "pos_global", *(key for key, _, _ in MEASUREMENT_COLUMNS), *REACTION_KEYS)
 Measurements = msgspec.defstruct(
     "Measurements", [(key, LABEL_TYPES.get(key, Any), None) for key in KEPT_KEYS]
 )
 DECODE_MEASUREMENTS = msgspec.json.Decoder(Measurements).decode
 NO_MEASUREMENTS = Measurements()  # stands in for an invalid frame: every value None
+
+
+class BoxRef(msgspec.Struct):
+    """What the reaction columns need of an object in a boxes file; msgspec skips its other keys."""
+
+    id: Any = None
+    num_points: Any = None
+    distance: Any = None
+
+
+DECODE_BOXES = msgspec.json.Decoder(list[BoxRef]).decode
 ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
 LABEL_KEYS = tuple(LABEL_TYPES)
 RESULTS = "results.json.gz"
@@ -223,6 +239,8 @@ class PdmLiteScanner(Scanner):
         disk_bytes = _disk_bytes(route_dir, sensors, stats, results_stat)
 
         checkpoints = points_array([m.route for m in parsed], validated=True)
+        frame_columns = _frame_columns(parsed)
+        frame_columns |= _reactions(frame_columns, f"{route_dir}/boxes", sensors["boxes"], frames)
         route_values = {
             "root": manifest_text(str(root)),
             "route": route,
@@ -249,7 +267,7 @@ class PdmLiteScanner(Scanner):
             errors,
             route_values,
             paths,
-            {**_frame_columns(parsed), "checkpoints": checkpoints},
+            {**frame_columns, "checkpoints": checkpoints},
         )
         route_error = results_error
         if not frames:
@@ -365,3 +383,80 @@ def _frame_columns(parsed: list[Any]) -> dict[str, list[Any]]:
 
 
 SCANNER = PdmLiteScanner()
+
+
+@lru_cache(maxsize=1024)
+def _type_kind(type_id: str) -> str | None:
+    """The reaction kind of a CARLA type id (REACTION_TYPE_FAMILIES), None for another family."""
+    return next((kind for prefix, kind in REACTION_TYPE_FAMILIES if type_id.startswith(prefix)), None)
+
+
+def _object_id(value: object) -> int | None:
+    """A CARLA actor id: an integer, or a string of digits (as Bench2Drive writes ids); else None."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    return int(value) if isinstance(value, str) and value.isdigit() else None
+
+
+def _reactions(
+    columns: dict[str, list[Any]], boxes_dir: str, boxes: dict[int, str], frames: list[int]
+) -> dict[str, list[Any]]:
+    """The reaction columns of a route (docs/manifest.md): kind, object id and distance from each
+    frame's measurements (popping the REACTION_KEYS only they use), and the object's LiDAR points
+    from the frame's boxes file, which is read only for a frame that reacts to an object (an id)
+    of a kind that has points (REACTION_POINT_KINDS).
+
+    The loop is the per-frame reading pass: type ids map to kinds through a cache, and most frames
+    (no reaction) cost a few comparisons.
+    """
+    inputs = {key: columns.pop(key) for key in REACTION_KEYS}
+    flags = [(columns[flag], kind, inputs[key] if key else None) for flag, kind, key in REACTION_FLAGS]
+    kinds: list[str | None] = []
+    ids: list[int | None] = []
+    distances: list[float | None] = []
+    points: list[int | None] = []
+    reacting = zip(
+        columns["speed_reduced_by_obj_type"],
+        inputs["speed_reduced_by_obj_id"],
+        columns["speed_reduced_by_obj_distance"],
+        strict=True,
+    )
+    for t, (type_id, object_id, distance) in enumerate(reacting):
+        kind = _type_kind(type_id) if isinstance(type_id, str) else None
+        if kind is None:  # no type id, or one of no known family: the hazard flags say
+            object_id = distance = None
+            for values, flag_kind, flag_ids in flags:
+                if values[t] is True:
+                    kind, object_id = flag_kind, flag_ids[t] if flag_ids is not None else None
+                    break
+        object_id = _object_id(object_id)
+        distance = _number(distance)
+        seen = None
+        if object_id is not None and kind in REACTION_POINT_KINDS and (name := boxes.get(frames[t])):
+            seen, box_distance = _box_points(f"{boxes_dir}/{name}", object_id)
+            distance = box_distance if distance is None else distance
+        kinds.append(kind)
+        ids.append(object_id)
+        distances.append(distance)
+        points.append(seen)
+    return {
+        "reaction_kind": kinds,
+        "reaction_object_id": ids,
+        "reaction_distance": distances,
+        "reaction_points": points,
+    }
+
+
+def _box_points(path: str, object_id: int) -> tuple[int | None, float | None]:
+    """(num_points, distance) of object `object_id` in a boxes file; None for what is not there:
+    the id is not in the file, the file is missing or broken, or a value is not a number."""
+    try:
+        raw, _, _ = read_file(path)
+        found = decode_gzip_json(raw, DECODE_BOXES)
+    except (OSError, FrameFileError):
+        return None, None
+    for box in found:
+        if box.id == object_id or (isinstance(box.id, str) and _object_id(box.id) == object_id):
+            points = _integer(box.num_points)
+            return (points if points is not None and points >= 0 else None), _number(box.distance)
+    return None, None

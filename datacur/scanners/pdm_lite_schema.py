@@ -6,7 +6,18 @@ import pyarrow as pa
 
 from datacur.schema import INFRACTION_KINDS, POINT, base_fields
 
-__all__ = ["INFRACTION_KINDS", "MEASUREMENT_COLUMNS", "ROUTE_FIELDS", "SENSOR_FOLDERS", "pdm_lite_schema"]
+__all__ = [
+    "INFRACTION_KINDS",
+    "MEASUREMENT_COLUMNS",
+    "REACTION_FIELDS",
+    "REACTION_FLAGS",
+    "REACTION_KEYS",
+    "REACTION_POINT_KINDS",
+    "REACTION_TYPE_FAMILIES",
+    "ROUTE_FIELDS",
+    "SENSOR_FOLDERS",
+    "pdm_lite_schema",
+]
 
 #: Sensor folders of a route and the file suffix in each: (folder, suffix, path column).
 SENSOR_FOLDERS = (
@@ -48,6 +59,40 @@ MEASUREMENT_COLUMNS = (
     ("aim_wp", "aim_wp", POINT),
 )
 
+#: Measurement keys read for the reaction columns only (not copied as columns of their own).
+REACTION_KEYS = ("speed_reduced_by_obj_id", "walker_affecting_id", "vehicle_affecting_id")
+
+#: `speed_reduced_by_obj_type` (a CARLA type id) -> reaction kind: the first prefix that matches wins
+#: (docs/manifest.md, "Reaction columns"). Bicycles and motorbikes are `vehicle.*` in CARLA.
+REACTION_TYPE_FAMILIES = (
+    ("walker.", "walker"),
+    ("vehicle.", "vehicle"),
+    ("static.", "static"),
+    ("traffic.traffic_light", "traffic_light"),
+    ("traffic.stop", "stop_sign"),
+)
+
+#: For a frame whose type id is null or of no family above: the first hazard flag that is true gives
+#: the kind, and the measurement key (if any) naming the object: (flag, kind, id key).
+REACTION_FLAGS = (
+    ("walker_hazard", "walker", "walker_affecting_id"),
+    ("vehicle_hazard", "vehicle", "vehicle_affecting_id"),
+    ("light_hazard", "traffic_light", None),
+    ("stop_sign_hazard", "stop_sign", None),
+)
+
+#: The kinds whose objects carry `num_points` in a boxes file (traffic lights and stop signs do not):
+#: only frames reacting to one of these read their boxes file.
+REACTION_POINT_KINDS = frozenset({"walker", "vehicle", "static"})
+
+#: What the expert reacts to in each frame (docs/manifest.md, "Reaction columns").
+REACTION_FIELDS = [
+    pa.field("reaction_kind", pa.string()),  # one of datacur.schema.REACTION_KINDS, null: no reaction
+    pa.field("reaction_object_id", pa.int64()),  # the CARLA actor id of the object
+    pa.field("reaction_distance", pa.float64()),  # metres to it
+    pa.field("reaction_points", pa.int32()),  # its LiDAR hits in the frame's boxes (0: not seen)
+]
+
 #: Route-level columns, the same on every row of a route.
 ROUTE_FIELDS = [
     pa.field("route_completion", pa.float64()),  # scores.score_route, percent
@@ -63,5 +108,6 @@ def pdm_lite_schema() -> pa.Schema:
     fields += ROUTE_FIELDS
     fields += [pa.field("x", pa.float64()), pa.field("y", pa.float64())]  # pos_global
     fields += [pa.field(column, arrow_type) for _, column, arrow_type in MEASUREMENT_COLUMNS]
+    fields += REACTION_FIELDS
     fields += [pa.field(column, pa.string()) for _, _, column in SENSOR_FOLDERS]
     return pa.schema(fields)
