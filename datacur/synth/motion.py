@@ -55,6 +55,7 @@ class Event:
     creep_speed: float = 1.0
     actor_id: int = 0
     type_id: str = ""
+    occluded: bool = False  # a walker hidden behind a parked car until it steps out (records.OCCLUSION)
 
 
 @dataclass

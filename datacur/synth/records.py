@@ -34,6 +34,13 @@ ACTOR_OFFSET = {
     STOP_SIGN: (1.5, 3.5),
 }
 BOX_RANGE = 64.0
+#: Measurement type ids of the traffic-control actors the expert slows down for (CARLA's).
+CONTROL_TYPES = {RED_LIGHT: "traffic.traffic_light", STOP_SIGN: "traffic.stop"}
+#: The walkers of DynamicObjectCrossing routes (Event.occluded), and the other walkers whose actor id
+#: is a multiple of 3, step out from behind a parked car: the LiDAR does not see them (num_points 0)
+#: while they wait at the kerb farther than 8 + id % 9 metres away, but the expert already slows
+#: down for them, as the default PDM-Lite does.
+OCCLUSION = (3, 8.0, 9)
 
 #: Per frame, an actor's (ego x, ego y, ego yaw, distance, world x, world y, world yaw, speed).
 Row = tuple[float, float, float, float, float, float, float, float]
@@ -63,6 +70,7 @@ class _Actor:
     red: list[bool]  # traffic lights: red while the ego still has to stop for it
     distance: Floats
     show: Bools  # in the boxes of the frame
+    hidden: list[bool]  # occluded: in the boxes with num_points 0
     rows: list[Row]
 
 
@@ -84,13 +92,20 @@ class _Actors:
             visible = active | (seen & (sim.drive.s < s + 15.0))
             lateral = np.full(n, right)
             speed = np.zeros(n)
+            occluded_beyond = None
             if event.kind == WALKER:
                 lateral = np.where(sim.drive.waiting & visible, 0.0, 3.5)  # on the road, else at the kerb
+                every, nearest, spread = OCCLUSION
+                if event.occluded or event.actor_id % every == 0:
+                    occluded_beyond = nearest + event.actor_id % spread
             if event.kind == VEHICLE:  # the queue moves off: the car keeps its gap while the ego creeps
                 s = np.maximum(s, sim.drive.s + ahead)
                 speed = np.where(sim.drive.creeping & active, sim.drive.speed, 0.0)
                 visible = active
-            self._add(event.kind, event.actor_id, event.type_id, s, lateral, visible, speed, pending)
+            type_id = CONTROL_TYPES.get(event.kind, event.type_id)
+            self._add(
+                event.kind, event.actor_id, type_id, s, lateral, visible, speed, pending, occluded_beyond
+            )
         for index, follow in enumerate(sim.road.follows):
             visible = sim.drive.follow == index
             s = sim.drive.s + 5.0 + 1.5 * sim.drive.speed
@@ -113,8 +128,10 @@ class _Actors:
         visible: Bools,
         speed: Floats | float,
         pending: Bools | None = None,
+        occluded_beyond: float | None = None,
     ) -> None:
-        """One actor; `pending` (traffic lights) is true while the ego still has to stop for it."""
+        """One actor; `pending` (traffic lights) is true while the ego still has to stop for it; an
+        actor off the road (lateral offset) farther than `occluded_beyond` metres is hidden."""
         ego = self.sim.pose
         speeds = np.broadcast_to(np.asarray(speed, float), s.shape)
         red = np.zeros(s.shape, bool) if pending is None else pending
@@ -123,15 +140,20 @@ class _Actors:
         ego_yaw = (yaw - ego.theta + np.pi) % (2 * np.pi) - np.pi
         distance = np.hypot(ex, ey)
         show = np.asarray(visible, bool) & (distance < BOX_RANGE) & (ex > -20.0)
+        hidden = np.zeros(s.shape, bool)
+        if occluded_beyond is not None:
+            hidden = (lateral != 0.0) & (distance > occluded_beyond)
         rows: list[Row] = list(zip(ex.tolist(), ey.tolist(), ego_yaw.tolist(), distance.tolist(),
                                    x.tolist(), y.tolist(), yaw.tolist(), speeds.tolist(), strict=True))  # fmt: skip
-        self.items.append(_Actor(kind, int(actor_id), type_id, red.tolist(), distance, show, rows))
+        self.items.append(
+            _Actor(kind, int(actor_id), type_id, red.tolist(), distance, show, hidden.tolist(), rows)
+        )
 
 
 def _box(item: _Actor, t: int, ego_z: float) -> dict[str, Any]:
     ex, ey, yaw, distance, wx, wy, wyaw, speed = item.rows[t]
     kind = item.kind
-    points = int(max(0.0, 4000.0 / (distance + 2.0) ** 1.6))
+    points = 0 if item.hidden[t] else int(max(0.0, 4000.0 / (distance + 2.0) ** 1.6))
     common = {"extent": CAR_EXTENT, "position": [ex, ey, 0.0], "yaw": yaw}
     if kind == RED_LIGHT:
         return {"class": "traffic_light", "extent": [0.5, 0.5, 1.5], "position": [ex, ey, 3.0], "yaw": yaw,
@@ -204,7 +226,7 @@ def frame_records(
         reducer = None
         event_index, follow_index = cols["event"][t], cols["follow"][t]
         event = road.events[event_index] if event_index >= 0 else None
-        if event is not None and event.kind in (VEHICLE, OBSTACLE, WALKER):
+        if event is not None:  # the car, obstacle or walker ahead, or the red light or stop sign
             reducer = event_items[event_index]
         elif follow_index >= 0:
             reducer = follow_items[follow_index]

@@ -183,12 +183,14 @@ def _junction(b: _Builder, env: Environment, limit: float) -> None:
         _walker(b, b.length + 4.0, (8, 40))
 
 
-def _walker(b: _Builder, s: float, wait: tuple[int, int]) -> None:
-    """A pedestrian crossing at `s`: the ego waits, then creeps on while they clear the lane."""
+def _walker(b: _Builder, s: float, wait: tuple[int, int], occluded: bool = False) -> None:
+    """A pedestrian crossing at `s`: the ego waits, then creeps on while they clear the lane.
+    `occluded`: they step out from behind a parked car (the LiDAR does not see them before)."""
     rng = b.rng
     walker = str(rng.choice(WALKER_TYPES))
     frames, creep = int(rng.integers(*wait)), int(rng.integers(3, 12))
-    b.events.append(Event(s, WALKER, frames, creep, rng.uniform(1.0, 3.0), b.next_actor(), walker))
+    actor = b.next_actor()
+    b.events.append(Event(s, WALKER, frames, creep, rng.uniform(1.0, 3.0), actor, walker, occluded))
 
 
 def _special(b: _Builder, special: str, at: float, limit: float) -> float | None:
@@ -198,8 +200,8 @@ def _special(b: _Builder, special: str, at: float, limit: float) -> float | None
         kind = str(rng.choice(OBSTACLE_TYPES))
         b.events.append(Event(at - 8.0, OBSTACLE, int(rng.integers(30, 150)), 0, 0.0, b.next_actor(), kind))
         return at
-    if special == "walker":
-        _walker(b, at, (10, 50))
+    if special in ("walker", "hidden_walker"):
+        _walker(b, at, (10, 50), occluded=special == "hidden_walker")
     elif special == "cut_in":
         car = str(rng.choice(CAR_TYPES))
         speed = min(limit, MAX_TARGET) * rng.uniform(0.3, 0.6)

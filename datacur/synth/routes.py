@@ -17,7 +17,7 @@ SCENARIOS = {
     "ConstructionObstacle": ("urban", "obstacle"),
     "ConstructionObstacleTwoWays": ("urban", "obstacle"),
     "ControlLoss": ("urban", "none"),
-    "DynamicObjectCrossing": ("urban", "walker"),
+    "DynamicObjectCrossing": ("urban", "hidden_walker"),  # steps out from behind a parked car
     "EnterActorFlow": ("highway", "cut_in"),
     "HardBreakRoute": ("interurban", "cut_in"),
     "HazardAtSideLane": ("interurban", "obstacle"),
