@@ -29,6 +29,7 @@ SECTIONS = [
     "speed",
     "profile",
     "label-changes",
+    "expert-style",
     "problems",
 ]
 

@@ -26,6 +26,7 @@ COMMANDS = {
     "metrics": ("datacur.cli.metrics", "metrics_command"),
     "split": ("datacur.cli.split", "split_command"),
     "overlap": ("datacur.cli.overlap", "overlap_command"),
+    "style": ("datacur.cli.style", "style_command"),
     "validate": ("datacur.cli.validate", "validate_command"),
     "export": ("datacur.cli.export", "export_command"),
 }

@@ -28,6 +28,7 @@ from datacur.report import aggregate, changes, filter_sections, profile, quality
 from datacur.report.context import Context
 from datacur.report.html import page
 from datacur.report.presets_section import presets_section
+from datacur.report.style_section import expert_style_section
 from datacur.schema import INFRACTION_KINDS
 
 __all__ = ["ReportSummary", "default_output", "write_report"]
@@ -184,6 +185,7 @@ def render_report(
         ("speed labels", sections.speed_section),
         ("column profile", quality_sections.profile_section),
         ("label changes", filter_sections.label_change_section),
+        ("expert style", expert_style_section),
     ]
     if presets:
         builders.append(("presets", presets_section))
