@@ -32,8 +32,8 @@ def test_default_output_beside_the_manifest(manifests):
     assert out.is_file()
     assert result.output.startswith(f"wrote {out} (")
     assert (
-        "360 frames, 9 sections (Overview, Routes, Driving scores, Scenarios, Route map, Speed labels, "
-        "Column profile, Label changes, Data problems)" in result.output
+        "360 frames, 10 sections (Overview, Routes, Driving scores, Scenarios, Route map, Speed labels, "
+        "Column profile, Label changes, Expert style, Data problems)" in result.output
     )
     assert result.output.count("\n") == 1  # one line; no progress line when stderr is not a terminal
 
@@ -45,7 +45,7 @@ def test_output_option_and_compare(manifests, tmp_path):
     out = tmp_path / "custom.html"
     result = run(str(copy), "--compare", str(filtered), "--output", str(out))
     assert result.exit_code == 0, result.output
-    assert "10 sections" in result.output and "Before and after filtering" in result.output
+    assert "11 sections" in result.output and "Before and after filtering" in result.output
     assert f"wrote {out}" in result.output
     assert '<section id="compare">' in out.read_text(encoding="utf-8")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["copy.parquet", "custom.html"]  # not the default
