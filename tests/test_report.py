@@ -108,7 +108,7 @@ def test_report_has_every_section_and_is_self_contained(compared):
     summary, text, _ = compared
     page = Page(text)
     ids = [section_id for section_id, _ in page.sections]
-    assert ids == [*SECTIONS[:8], "compare", "problems"]
+    assert ids == [*SECTIONS[:9], "compare", "problems"]
     assert [title for _, title in page.sections] == summary.sections
     assert page.scripts == 1  # the inline table-sorting script (no src)
     assert page.references == []  # everything inline: no file, no URL

@@ -32,6 +32,7 @@ SECTIONS = [
     "speed",
     "profile",
     "label-changes",
+    "expert-style",
     "compare",
     "problems",
 ]
@@ -44,6 +45,7 @@ TITLES = [
     "Speed labels",
     "Column profile",
     "Label changes",
+    "Expert style",
     "Before and after filtering",
     "Data problems",
 ]

@@ -122,16 +122,18 @@ def _distributions(summary: pl.DataFrame) -> list[str]:
             [
                 "kind",
                 "episodes",
-                "onset m p10 / p50 / p90",
+                "onset (m)",
                 "halts",
-                "stopping m p10 / p50 / p90",
-                "peak decel. m/s² p10 / p50 / p90",
+                "stopping (m)",
+                "peak decel. (m/s²)",
                 "unseen frames",
                 "hidden at onset",
             ],
             rows,
             numeric=[False, True, True, True, True, True, True, True],
+            scroll=True,
         ),
+        paragraph("Distances and decelerations as p10 / p50 / p90.", "note"),
     ]
 
 
