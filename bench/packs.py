@@ -27,7 +27,7 @@ OUT = HERE / "out" / "packs"
 
 def prepare(routes: int, seed: int) -> tuple[Path, Path, Path]:
     from datacur.indexing import index_dataset
-    from datacur.packs import export_packs
+    from datacur.packs import PACK_SCHEMA_VERSION, export_packs
     from datacur.synth import synthesize
 
     data, manifest, packs = (
@@ -39,8 +39,9 @@ def prepare(routes: int, seed: int) -> tuple[Path, Path, Path]:
         synthesize(data, routes=routes, seed=seed, sensors=())
     if not manifest.is_file():
         index_dataset([data], manifest)
-    if not (packs / "index.json").is_file():
-        export_packs(manifest, packs)
+    index = packs / "index.json"
+    if not index.is_file() or json.loads(index.read_text()).get("datacur_packs") != PACK_SCHEMA_VERSION:
+        export_packs(manifest, packs)  # new, or written with another pack layout
     return data, manifest, packs
 
 

@@ -80,9 +80,15 @@ def test_a_filtered_manifest_makes_a_filtered_pack(manifests, tmp_path):
     assert "keep_reason" not in summary.columns  # a string: not packed
     route = filtered["route"][0]
     with h5py.File(tmp_path / "packs" / pack_name(route)) as file:
-        frames = file["columns/frame"][()]
+        frames = file["labels"]["frame"]
         assert frames.tolist() == filtered.filter(pl.col("route") == route)["frame"].sort().to_list()
-        assert file["columns/frame"].chunks is not None and file["columns/speed"].compression == "gzip"
+        # One compound dataset of the per-frame columns (each keeps its manifest dtype), the padded
+        # checkpoints, and the null masks: a pack's labels are one read, not one per column.
+        assert set(file) <= {"labels", "checkpoints", "nulls"} and {"labels", "checkpoints"} <= set(file)
+        assert file["labels"].dtype["frame"] == filtered["frame"].to_numpy().dtype
+        assert file["labels"].dtype["speed"] == filtered["speed"].to_numpy().dtype
+        assert file["labels"].chunks is not None and file["labels"].compression == "gzip"
+        assert file["checkpoints"].dtype == np.float64 and file["checkpoints"].compression == "gzip"
         lineage = json.loads(file.attrs["lineage"])
     assert [step["command"] for step in lineage] == ["index", "filter", "export"]
 
@@ -95,9 +101,9 @@ def test_checkpoints_are_padded_with_the_last_point_and_counted(manifests, tmp_p
     row = frame.filter((lengths > 0) & (lengths < longest)).row(0, named=True)
     with h5py.File(tmp_path / "packs" / pack_name(row["route"])) as file:
         padded, counts, frames = (
-            file["columns/checkpoints"][()],
-            file["columns/checkpoints_count"][()],
-            file["columns/frame"][()],
+            file["checkpoints"][()],
+            file["labels"]["checkpoints_count"],
+            file["labels"]["frame"],
         )
         assert file.attrs["checkpoints_length"] == longest
     position = int(np.flatnonzero(frames == row["frame"])[0])
@@ -138,7 +144,7 @@ def test_read_labels_gives_the_manifest_row(manifests, tmp_path):
 def test_packs_carry_the_manifest_metadata(manifests, tmp_path):
     export_packs(manifests["RAW"], tmp_path / "packs")
     index = json.loads((tmp_path / "packs" / "index.json").read_text())
-    assert index["datacur_packs"] == 1 and index["format"] == "pdm-lite"
+    assert index["datacur_packs"] == 2 and index["format"] == "pdm-lite"
     assert {p["file"] for p in index["packs"]} == {pack_name(p["route"]) for p in index["packs"]}
     table, attributes = read_pack(tmp_path / "packs" / index["packs"][0]["file"])
     assert attributes["manifest"]["roots"] == read_metadata(manifests["RAW"])["roots"]

@@ -44,12 +44,24 @@ def test_foreign_h5_other_version_and_truncated_pack_are_route_errors(packs, tmp
     errors = route_errors(out)
     assert "stray.h5: not a datacur label pack (no 'datacur_pack' attribute)" in errors["stray.h5"]
     assert (
-        "label pack schema version 99 is not supported (supported: 1)"
+        "label pack schema version 99 is not supported (supported: 2)"
         in errors[first.relative_to(packs).as_posix()]
     )
     assert str(second) in errors[second.relative_to(packs).as_posix()]
     indexed = read_manifest(out)["route"].unique().to_list()
     assert len(indexed) == len(rest)
+
+
+def test_a_pack_of_the_per_column_layout_is_another_schema_version(tmp_path):
+    # Schema version 1 (one dataset per column under columns/, one null mask each under nulls/).
+    with h5py.File(tmp_path / "old.h5", "w") as file:
+        file.attrs["datacur_pack"] = 1
+        file["columns/frame"] = np.arange(3)
+        file["columns/speed"] = np.zeros(3, dtype=np.float32)
+        file["nulls/speed"] = np.zeros(3, dtype=bool)
+    message = r"old\.h5: label pack schema version 1 is not supported \(supported: 2\); re-export it"
+    with pytest.raises(PackError, match=message):
+        read_pack(tmp_path / "old.h5")
 
 
 def test_reading_a_foreign_file_names_it(tmp_path):

@@ -9,16 +9,20 @@ from urllib.parse import quote
 import pyarrow as pa
 
 #: Version of the pack layout; a pack of another version is refused with a message.
-PACK_SCHEMA_VERSION = 1
+PACK_SCHEMA_VERSION = 2
 #: Root attribute that marks a datacur label pack; its value is PACK_SCHEMA_VERSION.
 PACK_ATTRIBUTE = "datacur_pack"
 #: The index of a pack folder: one JSON document listing the packs.
 INDEX_NAME = "index.json"
 SUFFIX = ".h5"
-#: Group of the per-column datasets, and of the null masks (one bool dataset per column with nulls).
-COLUMNS_GROUP = "columns"
-NULLS_GROUP = "nulls"
-#: The variable-length `checkpoints` column: padded points and the true count per frame.
+#: The pack's three datasets, frame as the first axis, so one frame's labels are one read of each:
+#: every per-frame column except `checkpoints` as one field of the compound `labels` dataset (a
+#: numpy structured array, each field of the column's exact dtype), the padded checkpoints, and one
+#: bool field per column with nulls in the compound `nulls` dataset (absent when nothing is null).
+LABELS = "labels"
+NULLS = "nulls"
+#: The variable-length `checkpoints` column: padded points (their own dataset) and the true count
+#: per frame (a field of `labels`).
 CHECKPOINTS = "checkpoints"
 CHECKPOINTS_COUNT = "checkpoints_count"
 #: Per-frame strings packed as well, so an invalid frame keeps its reason.

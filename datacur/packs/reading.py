@@ -19,9 +19,9 @@ from datacur.packs.layout import (
     CHECKPOINTS,
     CHECKPOINTS_COUNT,
     CHUNK_FRAMES,
-    COLUMNS_GROUP,
     INDEX_NAME,
-    NULLS_GROUP,
+    LABELS,
+    NULLS,
     PACK_ATTRIBUTE,
     PACK_SCHEMA_VERSION,
     PACKED_STRINGS,
@@ -53,8 +53,8 @@ def open_pack(path: str | os.PathLike[str], in_memory: bool = False) -> Any:
             f"label pack schema version {int(version)} is not supported (supported: {PACK_SCHEMA_VERSION}); "
             "re-export it with this datacur"
         )
-    elif COLUMNS_GROUP not in file:
-        problem = f"label pack without its '{COLUMNS_GROUP}' group (incomplete?)"
+    elif LABELS not in file:
+        problem = f"label pack without its '{LABELS}' dataset (incomplete?)"
     if problem is not None:
         file.close()
         raise PackError(f"{path}: {problem}")
@@ -112,12 +112,21 @@ def read_pack(path: str | os.PathLike[str]) -> tuple[pa.Table, dict[str, Any]]:
     try:
         attributes = pack_attributes(file)
         schema: pa.Schema = attributes["arrow_schema"]
-        columns, nulls = file[COLUMNS_GROUP], file.get(NULLS_GROUP, {})
+        labels = file[LABELS][()]
+        checkpoints = file[CHECKPOINTS][()] if CHECKPOINTS in file else None
+        nulls = file[NULLS][()] if NULLS in file else None
+        null_names = set(nulls.dtype.names) if nulls is not None else set()
         arrays = []
         for field in schema:
-            names = (CHECKPOINTS, CHECKPOINTS_COUNT) if field.name == CHECKPOINTS else (field.name,)
-            data = {name: columns[name][()] for name in names}
-            mask = nulls[field.name][()] if field.name in nulls else None
+            if field.name == CHECKPOINTS:
+                data = {CHECKPOINTS: checkpoints, CHECKPOINTS_COUNT: labels[CHECKPOINTS_COUNT]}
+            else:
+                data = {field.name: np.ascontiguousarray(labels[field.name])}
+            mask = (
+                np.ascontiguousarray(nulls[field.name])
+                if nulls is not None and field.name in null_names
+                else None
+            )
             arrays.append(_arrow_column(field, data, mask))
         table = pa.Table.from_arrays(arrays, schema=schema)
     except PackError:
@@ -136,23 +145,30 @@ class _OpenPack:
 
     def __init__(self, path: Path) -> None:
         self.file = open_pack(path, in_memory=True)
-        columns = self.file[COLUMNS_GROUP]
-        self.datasets = {name: columns[name] for name in columns}
-        nulls = self.file.get(NULLS_GROUP, {})
-        self.masks = {name: nulls[name] for name in nulls}
-        frames = self.datasets["frame"][()]
+        self.labels = self.file[LABELS]
+        self.checkpoints = self.file.get(CHECKPOINTS)
+        self.nulls = self.file.get(NULLS)
+        # HDF5 keeps the decoded chunks of this read in its chunk cache: chunk() re-reads them cheaply.
+        frames = self.labels.fields("frame")[()]
         self.rows = {int(frame): row for row, frame in enumerate(frames)}
-        self.names = [name for name in self.datasets if name != CHECKPOINTS_COUNT]
+        fields: tuple[str, ...] = self.labels.dtype.names
+        self.names = [CHECKPOINTS if name == CHECKPOINTS_COUNT else name for name in fields]
         self.strings = {name for name in self.names if name in PACKED_STRINGS}
         self.chunks: OrderedDict[int, dict[str, npt.NDArray[Any]]] = OrderedDict()
 
     def chunk(self, number: int, cached: int) -> dict[str, npt.NDArray[Any]]:
+        """The decoded frames of chunk `number`: one read of each of the pack's (up to) three datasets."""
         if number in self.chunks:
             self.chunks.move_to_end(number)
             return self.chunks[number]
         window = slice(number * CHUNK_FRAMES, (number + 1) * CHUNK_FRAMES)
-        data = {name: dataset[window] for name, dataset in self.datasets.items()}
-        data.update({f"\0{name}": mask[window] for name, mask in self.masks.items()})
+        labels = self.labels[window]
+        data = {name: labels[name] for name in labels.dtype.names}
+        if self.checkpoints is not None:
+            data[CHECKPOINTS] = self.checkpoints[window]
+        if self.nulls is not None:
+            nulls = self.nulls[window]
+            data.update({f"\0{name}": nulls[name] for name in nulls.dtype.names})
         self.chunks[number] = data
         if len(self.chunks) > cached:
             self.chunks.popitem(last=False)

@@ -23,9 +23,9 @@ from datacur.packs.layout import (
     CHECKPOINTS,
     CHECKPOINTS_COUNT,
     CHUNK_FRAMES,
-    COLUMNS_GROUP,
     INDEX_NAME,
-    NULLS_GROUP,
+    LABELS,
+    NULLS,
     PACK_ATTRIBUTE,
     PACK_SCHEMA_VERSION,
     SUFFIX,
@@ -104,8 +104,10 @@ def _column_arrays(
         padded[has_points] = coordinates[source[has_points]]
         return {CHECKPOINTS: padded, CHECKPOINTS_COUNT: counts}
     if pa.types.is_string(kind) or pa.types.is_large_string(kind):
-        text = pc.fill_null(column, "").to_numpy(zero_copy_only=False)
-        return {field.name: np.array([s.encode() for s in text], dtype=object)}
+        encoded = [s.encode() for s in pc.fill_null(column, "").to_numpy(zero_copy_only=False)]
+        if any(text.endswith(b"\0") for text in encoded):
+            return None  # fixed-length HDF5 strings drop trailing NUL bytes
+        return {field.name: np.array(encoded, dtype=np.bytes_)}
     if pa.types.is_fixed_size_list(kind):
         size = kind.list_size
         values = pc.list_flatten(column.fill_null(pa.scalar([None] * size, type=kind)))
@@ -139,28 +141,31 @@ def _write_pack(
 ) -> None:
     import h5py
 
+    arrays: dict[str, npt.NDArray[Any]] = {}
+    masks: dict[str, npt.NDArray[np.bool_]] = {}
+    for field in fields:
+        column_arrays = _column_arrays(field, table[field.name], points)
+        assert column_arrays is not None  # checked for the whole manifest before writing
+        arrays.update(column_arrays)
+        if table[field.name].null_count:
+            masks[field.name] = np.asarray(table[field.name].is_null().to_numpy(zero_copy_only=False))
+    checkpoints = arrays.pop(CHECKPOINTS, None)
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as file:
-        columns, nulls = file.create_group(COLUMNS_GROUP), file.create_group(NULLS_GROUP)
-        for field in fields:
-            arrays = _column_arrays(field, table[field.name], points)
-            assert arrays is not None  # checked for the whole manifest before writing
-            for name, array in arrays.items():
-                dtype = h5py.string_dtype() if array.dtype == object else array.dtype
-                chunks = (max(1, min(CHUNK_FRAMES, len(array))), *array.shape[1:])
-                columns.create_dataset(
-                    name,
-                    data=array,
-                    dtype=dtype,
-                    chunks=chunks,
-                    compression="gzip",
-                    compression_opts=4,
-                    shuffle=array.dtype != object,
-                )
-            if table[field.name].null_count:
-                mask = table[field.name].is_null().to_numpy(zero_copy_only=False)
-                nulls.create_dataset(
-                    field.name, data=mask, chunks=(max(1, min(CHUNK_FRAMES, len(mask))),), compression="gzip"
-                )
+        frames = max(1, min(CHUNK_FRAMES, table.num_rows))
+        options: dict[str, Any] = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+        labels = np.empty(table.num_rows, dtype=[(name, a.dtype, a.shape[1:]) for name, a in arrays.items()])
+        for name, array in arrays.items():
+            labels[name] = array
+        file.create_dataset(LABELS, data=labels, chunks=(frames,), **options)
+        if checkpoints is not None:
+            file.create_dataset(
+                CHECKPOINTS, data=checkpoints, chunks=(frames, *checkpoints.shape[1:]), **options
+            )
+        if masks:
+            nulls = np.empty(table.num_rows, dtype=[(name, np.bool_) for name in masks])
+            for name, mask in masks.items():
+                nulls[name] = mask
+            file.create_dataset(NULLS, data=nulls, chunks=(frames,), **options)
         for key, value in attributes.items():
             file.attrs[key] = value
 
