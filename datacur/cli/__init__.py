@@ -27,8 +27,8 @@ COMMANDS = {
     "split": ("datacur.cli.split", "split_command"),
     "overlap": ("datacur.cli.overlap", "overlap_command"),
     "style": ("datacur.cli.style", "style_command"),
-    "validate": ("datacur.cli.validate", "validate_command"),
     "export": ("datacur.cli.export", "export_command"),
+    "validate": ("datacur.cli.validate", "validate_command"),
 }
 
 
