@@ -11,7 +11,6 @@ freshly synthesized set is waited for.
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import subprocess
@@ -19,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from run import OUT, make_dataset, warm
+from run import OUT, bench_arguments, make_dataset, warm
 
 from datacur.manifest import read_metadata
 from datacur.scanners.fingerprints import SETTLE_SECONDS
@@ -43,10 +42,7 @@ def settle(root: Path) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=50_000)
-    parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
+    args = bench_arguments(__doc__)
     OUT.mkdir(exist_ok=True)
     root = make_dataset(args.frames)
     warm(root)

@@ -186,11 +186,16 @@ def bench_pipeline(frames: int) -> None:
     )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def bench_arguments(doc: str | None) -> argparse.Namespace:
+    """The options every benchmark takes: --frames (dataset size) and --repeat (interleaved runs)."""
+    parser = argparse.ArgumentParser(description=(doc or "").splitlines()[0])
     parser.add_argument("--frames", type=int, default=50_000)
     parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
+    return parser.parse_args()
+
+
+def main() -> None:
+    args = bench_arguments(__doc__)
     OUT.mkdir(exist_ok=True)
     bench_index(args.frames, args.repeat)
     bench_pipeline(args.frames)

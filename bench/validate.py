@@ -11,7 +11,6 @@ The dataset is bench/run.py's (every sensor folder), kept in bench/out/ between 
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import subprocess
@@ -19,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from run import OUT, make_dataset, timed
+from run import OUT, bench_arguments, make_dataset, timed
 
 MAGIC = {".jpg": b"\xff\xd8\xff", ".png": b"\x89PNG\r\n\x1a\n", ".laz": b"LASF", ".gz": b"\x1f\x8b"}
 
@@ -49,10 +48,7 @@ def datacur_validate(source: Path, *flags: str) -> int:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=50_000)
-    parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
+    args = bench_arguments(__doc__)
     OUT.mkdir(exist_ok=True)
     root = make_dataset(args.frames)
     manifest = OUT / f"validate-{args.frames}.parquet"
