@@ -6,6 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from datacur.scanners.walk import (
+    SIZE_SAMPLE,
     disk_path,
     file_bytes,
     find_folders,
@@ -93,3 +94,46 @@ def test_file_bytes_sums_the_sizes_and_skips_missing_files(tmp_path):
     assert file_bytes(str(tmp_path), ["a", "b"]) == 15
     assert file_bytes(str(tmp_path), ["a", "gone", "b"]) == 15
     assert file_bytes(str(tmp_path / "no-folder"), ["a"]) == 0
+
+
+# --- folder sizes (disk_bytes) --------------------------------------------------------------------
+
+
+def _sized_files(folder, sizes):
+    folder.mkdir()
+    names = [f"{i:04d}.jpg" for i in range(len(sizes))]
+    for name, size in zip(names, sizes, strict=True):
+        (folder / name).write_bytes(b"x" * size)
+    return names
+
+
+def test_file_bytes_is_exact_up_to_the_sample_size(tmp_path):
+    names = _sized_files(tmp_path / "rgb", [10 * i + 1 for i in range(SIZE_SAMPLE)])
+    assert file_bytes(str(tmp_path / "rgb"), names) == sum(10 * i + 1 for i in range(SIZE_SAMPLE))
+
+
+def test_file_bytes_of_a_large_folder_is_estimated_from_a_sample(tmp_path, monkeypatch):
+    sizes = [100 + (i % 7) * 10 for i in range(200)]
+    names = _sized_files(tmp_path / "rgb", sizes)
+    stats = []
+    real_stat = os.stat
+
+    def counting_stat(path, *args, **kwargs):
+        stats.append(path)
+        return real_stat(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "stat", counting_stat)
+    estimate = file_bytes(str(tmp_path / "rgb"), names)
+    exact = file_bytes(str(tmp_path / "rgb"), names, sample=None)
+    monkeypatch.undo()
+    assert len(stats) == SIZE_SAMPLE + len(names)  # the sample, then every file for the exact sum
+    assert len(set(stats[:SIZE_SAMPLE])) == SIZE_SAMPLE  # distinct, evenly spaced names
+    assert exact == sum(sizes)
+    assert abs(estimate - exact) <= 0.05 * exact and estimate != 0
+
+
+def test_file_bytes_of_equal_files_is_exact_and_a_missing_folder_is_zero(tmp_path):
+    names = _sized_files(tmp_path / "lidar", [77] * 500)
+    assert file_bytes(str(tmp_path / "lidar"), names) == 77 * 500
+    assert file_bytes(str(tmp_path / "nothing"), names) == 0
+    assert file_bytes(str(tmp_path / "lidar"), []) == 0

@@ -327,8 +327,8 @@ def _disk_bytes(
 ) -> int:
     """Bytes of the route's frame files (every file a `*_path` column names) and its results.json.gz.
 
-    Measurements sizes come from the fstat taken as each file was read; the other frame files are
-    stat-ed (`file_bytes`).
+    Measurements sizes come from the fstat taken as each file was read; the other folders' sizes
+    are `file_bytes` (exact up to 16 files, estimated from a sample of 16 in a larger folder).
     """
     total = sum(stat[0] for stat in stats.values() if stat is not None) + (results[0] if results else 0)
     for folder, names in sensors.items():

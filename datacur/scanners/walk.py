@@ -56,24 +56,39 @@ def find_folders(
     return sorted(found, key=lambda p: Path(p).parts)
 
 
-def file_bytes(folder: str, names: Iterable[str]) -> int:
-    """The sum of the sizes (st_size, following symlinks) of the files `names` in `folder`.
+#: A sensor folder with more frame files than this has its size estimated from this many of them.
+SIZE_SAMPLE = 16
 
-    One stat per file, relative to the open folder (the cheapest stat from Python, ~1-3 us); a
-    file gone meanwhile, or a folder that cannot be opened, counts 0.
+
+def file_bytes(folder: str, names: Iterable[str], sample: int | None = SIZE_SAMPLE) -> int:
+    """The total size (st_size, following symlinks) of the files `names` in `folder`.
+
+    Exact for up to `sample` files (every file when `sample` is None). For more, `sample` names
+    evenly spaced over `names` (in frame order) are stat-ed and their mean size times the number of files
+    is returned: the frame files of one sensor folder are of one kind and of similar sizes, and one
+    stat per file was ~30% of a fresh index's time (docs/manifest.md, `disk_bytes`). Stats are
+    relative to the open folder (the cheapest stat from Python, ~1-3 us); a file gone meanwhile,
+    or a folder that cannot be opened, counts 0.
     """
     names = list(names)
+    if not names:
+        return 0
+    chosen = names
+    if sample is not None and len(names) > sample:
+        step = len(names) / sample
+        chosen = [names[int(step * (k + 0.5))] for k in range(sample)]
     try:
         fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     except OSError:
         return 0
     try:
         try:
-            return sum(os.stat(name, dir_fd=fd).st_size for name in names)
+            total = sum(os.stat(name, dir_fd=fd).st_size for name in chosen)
         except OSError:  # rare: a file went away; count the others
-            return sum(_size_or_zero(name, fd) for name in names)
+            total = sum(_size_or_zero(name, fd) for name in chosen)
     finally:
         os.close(fd)
+    return total if chosen is names else round(total * len(names) / len(chosen))
 
 
 def _size_or_zero(name: str, fd: int) -> int:
