@@ -31,7 +31,7 @@ from datacur.scanners.pdm_lite_schema import (
     SENSOR_FOLDERS,
     pdm_lite_schema,
 )
-from datacur.scanners.reading import FrameFileError, decode_gzip_json, read_file, read_gzip_json
+from datacur.scanners.reading import Folder, FrameFileError, decode_gzip_json, read_gzip_json
 from datacur.scanners.walk import (
     DETECT_DEPTH,
     file_bytes,
@@ -181,11 +181,17 @@ class PdmLiteScanner(Scanner):
 
     @staticmethod
     def _read(
-        path: str, file_name: str, stats: dict[str, tuple[int, int] | None]
+        folder: Folder, file_name: str, stats: dict[str, tuple[int, int] | None], fresh: bool
     ) -> tuple[Any, tuple[str, str] | None]:
-        """Decoded measurements of one frame (or NO_MEASUREMENTS) and its error; records its stat."""
+        """Decoded measurements of one frame (or NO_MEASUREMENTS) and its error; records its
+        (size, mtime) in `stats`: from an fstat for a `fresh` route (its fingerprint needs the
+        mtime), else the size read (mtime 0, unused) without the fstat."""
         try:
-            raw, size, mtime = read_file(path)
+            if fresh:
+                raw, size, mtime = folder.read_stat(file_name)
+            else:
+                raw = folder.read(file_name)
+                size, mtime = len(raw), 0
         except OSError as error:
             stats[file_name] = None
             kind = "missing_file" if isinstance(error, FileNotFoundError) else "unreadable"
@@ -223,16 +229,17 @@ class PdmLiteScanner(Scanner):
         stats: dict[str, tuple[int, int] | None] = {}  # name -> (size, mtime) as read, for the fingerprint
         parsed: list[Any] = []  # NO_MEASUREMENTS for an invalid frame (a run-time struct type: Any)
         errors: list[tuple[str, str] | None] = []
-        for frame in frames:
-            file_name = measurement_files.get(frame)
-            if file_name is None:
-                seen = [folder for folder, found in sensors.items() if frame in found]
-                parsed.append(NO_MEASUREMENTS)
-                errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
-                continue
-            measurements, problem = self._read(f"{route_dir}/measurements/{file_name}", file_name, stats)
-            parsed.append(measurements)
-            errors.append(problem)
+        with Folder(f"{route_dir}/measurements") as folder:
+            for frame in frames:
+                file_name = measurement_files.get(frame)
+                if file_name is None:
+                    seen = [name for name, found in sensors.items() if frame in found]
+                    parsed.append(NO_MEASUREMENTS)
+                    errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
+                    continue
+                measurements, problem = self._read(folder, file_name, stats, fresh)
+                parsed.append(measurements)
+                errors.append(problem)
         # A fresh route's from the stats taken as the files were read: a file changed meanwhile is
         # read again next time (as is a settled route whose folders changed after `settled`).
         fingerprint = _fingerprint(listing, dict(sorted(stats.items())), results_stat) if fresh else settled
@@ -240,7 +247,8 @@ class PdmLiteScanner(Scanner):
 
         checkpoints = points_array([m.route for m in parsed], validated=True)
         frame_columns = _frame_columns(parsed)
-        frame_columns |= _reactions(frame_columns, f"{route_dir}/boxes", sensors["boxes"], frames)
+        with Folder(f"{route_dir}/boxes") as boxes:
+            frame_columns |= _reactions(frame_columns, boxes, sensors["boxes"], frames)
         route_values = {
             "root": manifest_text(str(root)),
             "route": route,
@@ -399,7 +407,7 @@ def _object_id(value: object) -> int | None:
 
 
 def _reactions(
-    columns: dict[str, list[Any]], boxes_dir: str, boxes: dict[int, str], frames: list[int]
+    columns: dict[str, list[Any]], boxes_folder: Folder, boxes: dict[int, str], frames: list[int]
 ) -> dict[str, list[Any]]:
     """The reaction columns of a route (docs/manifest.md): kind, object id and distance from each
     frame's measurements (popping the REACTION_KEYS only they use), and the object's LiDAR points
@@ -433,7 +441,7 @@ def _reactions(
         distance = _number(distance)
         seen = None
         if object_id is not None and kind in REACTION_POINT_KINDS and (name := boxes.get(frames[t])):
-            seen, box_distance = _box_points(f"{boxes_dir}/{name}", object_id)
+            seen, box_distance = _box_points(boxes_folder, name, object_id)
             distance = box_distance if distance is None else distance
         kinds.append(kind)
         ids.append(object_id)
@@ -447,12 +455,11 @@ def _reactions(
     }
 
 
-def _box_points(path: str, object_id: int) -> tuple[int | None, float | None]:
+def _box_points(folder: Folder, name: str, object_id: int) -> tuple[int | None, float | None]:
     """(num_points, distance) of object `object_id` in a boxes file; None for what is not there:
     the id is not in the file, the file is missing or broken, or a value is not a number."""
     try:
-        raw, _, _ = read_file(path)
-        found = decode_gzip_json(raw, DECODE_BOXES)
+        found = decode_gzip_json(folder.read(name), DECODE_BOXES)
     except (OSError, FrameFileError):
         return None, None
     for box in found:
