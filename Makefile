@@ -53,8 +53,10 @@ format: install
 	$(BIN)/ruff format datacur tests bench
 	$(BIN)/ruff check --fix datacur tests bench
 
+# Benchmarks against their yardsticks (docs/performance.md); e.g. make bench BENCH_ARGS="--frames 500000 --no-baseline --only index"
+BENCH_ARGS ?=
 bench: install
-	$(BIN)/python bench/run.py
+	$(BIN)/python bench/run.py $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) $(TORCH_VENV) $(DEMO) bench/out .pytest_cache .ruff_cache .hypothesis
