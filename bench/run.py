@@ -273,7 +273,10 @@ def bench_index_rss_1m() -> None:
     import pyarrow.parquet as pq
 
     routes = len(json.loads(pq.read_metadata(output).metadata[b"datacur"])["routes"])
-    print(f"index, {parquet_rows(output):,} frames ({root}, {routes:,} routes), one run: {run.seconds:.2f} s")
+    where = root.relative_to(HERE.parent)
+    print(
+        f"index, {parquet_rows(output):,} frames ({where}, {routes:,} routes), one run: {run.seconds:.2f} s"
+    )
     print(
         f"  peak RSS: {run.rss_mb:,.0f} MB largest process (goal < 2 GB: {goal(run.rss_mb < 2048)}), "
         f"{tree:,.0f} MB summed over the main process and its workers (sampled every 0.1 s)"
