@@ -259,3 +259,20 @@ def test_random_share_is_close_to_keep_random():
     randoms = why.count("random")
     expected = 0.14 * (frame.height - 5)
     assert abs(randoms - expected) < 4 * math.sqrt(expected * 0.86)
+
+
+def test_chunked_angles_agree_with_one_chunk_at_every_boundary(monkeypatch):
+    import datacur.filters.label_change as rule
+
+    rng = np.random.default_rng(3)
+    lists = {
+        f: None if f % 11 == 5 else rng.normal(0, 10, size=(int(rng.integers(1, 21)), 2)).tolist()
+        for f in range(60)
+    }
+    frame = manifest(route_rows(frames=60, checkpoints=lists, target_speed={7: None}))
+    whole = checkpoint_angles(frame, 10), label_change_mask(frame)
+    for chunk in (1, 7, 59):  # chunk edges inside the route, a predecessor in the chunk before
+        monkeypatch.setattr(rule, "CHUNK_ROWS", chunk)
+        assert np.array_equal(checkpoint_angles(frame, 10), whole[0], equal_nan=True)
+        assert label_change_mask(frame).to_list() == whole[1].to_list()
+    assert np.isnan(whole[0][5]).all() and not np.isnan(whole[0][0]).any()

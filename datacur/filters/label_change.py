@@ -120,23 +120,58 @@ def effective_speed(frame: pl.DataFrame, brake_as_zero: bool = DEFAULTS["brake_a
     return speed.to_numpy().astype(np.float64, copy=False)
 
 
+#: Rows per step of the angle computations: their temporaries stay a few MB (at 1M rows, whole-array
+#: temporaries of 80 MB each made checkpoint_angles 2-10x slower, most of it page faults).
+CHUNK_ROWS = 1 << 15
+
+
 def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoints"]) -> FloatArray:
     """(rows, checkpoints) float64 degrees(atan2(y, x)) of the first points, padded with the last
-    point; NaN for a row without points (or for a null point or coordinate)."""
-    x, y = checkpoint_xy(frame["checkpoints"], checkpoints)
-    return np.degrees(np.arctan2(y, x))
+    point; NaN for a row without points (or for a null point or coordinate).
 
-
-def checkpoint_xy(column: pl.Series, checkpoints: int) -> tuple[FloatArray, FloatArray]:
-    """(rows, checkpoints) x and y of the first points of each list, padded with its last point.
-
-    Works on the Arrow buffers (offsets and the flat coordinates) to gather all rows at once.
+    Works on the Arrow buffers (offsets and the flat coordinates, float32 or float64 as stored,
+    widened to float64 before the atan2) and gathers CHUNK_ROWS rows at a time.
     """
-    rows = len(column)
+    rows = frame.height
+    angles = np.full((rows, checkpoints), np.nan)
+    lists = _point_lists(frame["checkpoints"])
+    if lists is None or rows == 0:
+        return angles
+    offsets = np.asarray(lists.offsets, dtype=np.int64)
+    lengths = np.diff(offsets)
+    if lists.null_count:
+        lengths[~np.asarray(lists.is_valid())] = 0
+    points = lists.values
+    coordinates = points.values.to_numpy(zero_copy_only=False)
+    if points.null_count:
+        coordinates = coordinates.copy()
+        starts = 2 * (points.offset + np.flatnonzero(~np.asarray(points.is_valid())))
+        coordinates[starts] = coordinates[starts + 1] = np.nan
+    if coordinates.size == 0:
+        return angles
+    pairs = coordinates.reshape(-1, 2)[points.offset :]
+    slots = np.arange(checkpoints)[None, :]
+    for start in range(0, rows, CHUNK_ROWS):
+        stop = min(start + CHUNK_ROWS, rows)
+        length = lengths[start:stop, None]
+        index = offsets[start:stop, None] + np.minimum(slots, length - 1)
+        empty = length[:, 0] <= 0
+        index[empty] = 0
+        xy = pairs[index].astype(np.float64, copy=False)
+        chunk = np.degrees(np.arctan2(xy[..., 1], xy[..., 0]))
+        chunk[empty] = np.nan
+        angles[start:stop] = chunk
+    return angles
+
+
+def _point_lists(column: pl.Series) -> pa.ListArray | pa.LargeListArray | None:
+    """The checkpoints as one Arrow list array of [x, y] points (float32 or float64), None for an
+    all-null column; ManifestError for a column that is not a list of [x, y] points."""
     if column.dtype == pl.Null:
-        return np.full((rows, checkpoints), np.nan), np.full((rows, checkpoints), np.nan)
+        return None
     try:
-        column = column.cast(pl.List(pl.Array(pl.Float64, 2)))
+        if column.dtype not in (pl.List(pl.Array(pl.Float32, 2)), pl.List(pl.Array(pl.Float64, 2))):
+            column = column.cast(pl.List(pl.Array(pl.Float64, 2)))
     except pl.exceptions.PolarsError:
         raise ManifestError(
             f"column 'checkpoints' has type {column.dtype} (or points that are not [x, y]); "
@@ -145,27 +180,17 @@ def checkpoint_xy(column: pl.Series, checkpoints: int) -> tuple[FloatArray, Floa
     lists = column.to_arrow()
     if isinstance(lists, pa.ChunkedArray):
         lists = lists.combine_chunks()
-    offsets = np.asarray(lists.offsets, dtype=np.int64)
-    lengths = np.diff(offsets)
-    if lists.null_count:
-        lengths[~np.asarray(lists.is_valid())] = 0
-    points = lists.values
-    coordinates = points.values.to_numpy(zero_copy_only=False).astype(np.float64, copy=False)
-    if points.null_count:
-        null_points = ~np.asarray(points.is_valid())
-        coordinates = coordinates.copy()
-        starts = 2 * (points.offset + np.flatnonzero(null_points))
-        coordinates[starts] = coordinates[starts + 1] = np.nan
-    empty = lengths <= 0
-    if coordinates.size == 0:
-        return np.full((rows, checkpoints), np.nan), np.full((rows, checkpoints), np.nan)
-    index = offsets[:-1, None] + np.minimum(np.arange(checkpoints)[None, :], lengths[:, None] - 1)
-    index[empty] = 0
-    flat = 2 * (points.offset + index)
-    x, y = coordinates[flat], coordinates[flat + 1]
-    x[empty] = np.nan
-    y[empty] = np.nan
-    return x, y
+    return lists
+
+
+def max_turn(angles: FloatArray, before: IntArray) -> FloatArray:
+    """Per row, max_i |wrap180(angles[row, i] - angles[before[row], i])|, CHUNK_ROWS rows at a time
+    (NaN where either side is NaN)."""
+    turn = np.empty(len(angles))
+    for start in range(0, len(angles), CHUNK_ROWS):
+        stop = min(start + CHUNK_ROWS, len(angles))
+        turn[start:stop] = np.abs(wrap180(angles[start:stop] - angles[before[start:stop]])).max(axis=1)
+    return turn
 
 
 def wrap180(degrees: FloatArray) -> FloatArray:
@@ -202,7 +227,7 @@ def _label_change(
     # NaN (unknown) compares false, so `not <=` counts an unknown label as a change.
     speed_change = ~(np.abs(speed - speed[before]) <= speed_threshold)
     angles = checkpoint_angles(frame, checkpoints)
-    turn = np.abs(wrap180(angles - angles[before])).max(axis=1)
+    turn = max_turn(angles, before)
     angle_change = ~(turn <= angle_threshold)
     change: BoolArray = valid & (~has_previous | speed_change | angle_change)
     return change
