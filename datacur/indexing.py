@@ -26,7 +26,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from datacur.errors import ManifestError, ScanError
-from datacur.manifest import ManifestWriter, check_replaceable, lineage_step, new_metadata, read_metadata
+from datacur.manifest import (
+    SCHEMA_VERSION,
+    ManifestWriter,
+    check_replaceable,
+    lineage_step,
+    new_metadata,
+    read_metadata,
+)
 from datacur.params import parse_params, parse_spec
 from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.route_rows import RouteRows
@@ -164,12 +171,15 @@ def _identity(metadata: dict[str, Any]) -> dict[str, Any]:
 
 def _previous_manifest(output: Path, identity: dict[str, Any], schema: pa.Schema) -> dict[str, Any] | None:
     """The metadata of `output` if it is a manifest of `identity` (the same roots, format, scanner
-    version and parameters, and shard) written by `datacur index` or `merge`, else None."""
+    version and parameters, and shard) written by `datacur index` or `merge`, else None. A manifest of
+    another schema version is None: its rows are never copied, every route is read again."""
     if not output.is_file():
         return None
     try:
         metadata = read_metadata(output)
     except ManifestError:
+        return None
+    if metadata.get("schema_version") != SCHEMA_VERSION:
         return None
     last = (metadata.get("lineage") or [{}])[-1]
     if last.get("command") not in ("index", "merge") or _identity(metadata) != _identity(identity):

@@ -26,9 +26,13 @@ from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exporte
 if TYPE_CHECKING:  # polars is imported where it is used: `datacur index` and its workers do without it
     import polars as pl
 
-SCHEMA_VERSION = 1
+#: Version 2: [x, y] points as float32 (version 1: float64; docs/manifest.md, "Schema versions").
+#: Version 1 manifests are read, and written as version 2.
+SCHEMA_VERSION = 2
 METADATA_KEY = b"datacur"
-SUPPORTED_SCHEMA_VERSIONS = frozenset({1})
+SUPPORTED_SCHEMA_VERSIONS = frozenset({1, 2})
+#: The [x, y] point of schema version 1, which `upgrade_schema` turns into POINT.
+POINT_V1 = pa.list_(pa.float64(), 2)
 
 #: Columns every manifest has, whatever the scanner (contract.md).
 REQUIRED_COLUMNS = (
@@ -212,6 +216,32 @@ def to_arrow(frame: pl.DataFrame | pa.Table) -> pa.Table:
     return table.cast(schema) if schema != table.schema.remove_metadata() else table
 
 
+def upgrade_schema(schema: pa.Schema) -> pa.Schema:
+    """The schema a manifest of SCHEMA_VERSION stores for rows of `schema`: version 1's float64 [x, y]
+    points (POINT_V1, and lists of them such as `checkpoints`) as float32 (POINT, POINTS); every other
+    column as it is. Every writer goes through it (ManifestWriter), so a command that reads a version 1
+    manifest writes version 2; casting rounds each value to the nearest float32."""
+
+    def upgraded(arrow_type: pa.DataType) -> pa.DataType:
+        if arrow_type.equals(POINT_V1):
+            return POINT
+        if (
+            pa.types.is_list(arrow_type) or pa.types.is_large_list(arrow_type)
+        ) and arrow_type.value_type.equals(POINT_V1):
+            return POINTS
+        return arrow_type
+
+    return pa.schema([field.with_type(upgraded(field.type)) for field in schema], metadata=schema.metadata)
+
+
+def upgrade_metadata(metadata: dict[str, Any]) -> dict[str, Any]:
+    """`metadata` with `schema_version` SCHEMA_VERSION when it records a version this datacur reads
+    (the rows were written through upgrade_schema); any other version is left as it is."""
+    if metadata.get("schema_version") in SUPPORTED_SCHEMA_VERSIONS:
+        return {**metadata, "schema_version": SCHEMA_VERSION}
+    return metadata
+
+
 def _dictionary_worthy(field: pa.Field) -> bool:
     """Dictionary-encode strings, integers and flags, which repeat; not floats (it costs time and
     space) and not the file paths, which are unique per frame (measured on 306k filtered rows:
@@ -251,11 +281,16 @@ class ManifestWriter:
 
     Use as a context manager; metadata can be set until the end (e.g. the routes table). On an
     exception the temp file is removed and an existing manifest at `path` is left untouched.
+
+    What it writes is a manifest of SCHEMA_VERSION whatever it is given: the schema goes through
+    `upgrade_schema` (tables are cast to it) and the metadata through `upgrade_metadata`. zstd, no
+    byte-stream-split: it would save 12% of the file but doubles polars' decode of the float columns
+    (1M rows, bench/layout.py; docs/manifest.md, "Schema versions").
     """
 
     def __init__(self, path: str | os.PathLike[str], schema: pa.Schema, row_group_size: int = 20_000) -> None:
         self.path = Path(path)
-        self.schema = schema.remove_metadata()
+        self.schema = upgrade_schema(schema.remove_metadata())
         self.row_group_size = row_group_size
         self.metadata: dict[str, Any] | None = None
         self.rows = 0
@@ -306,7 +341,7 @@ class ManifestWriter:
                 self._flush()
                 if self.metadata is None:
                     raise ValueError("ManifestWriter closed without metadata")
-                encoded = _encode_metadata(self.metadata)
+                encoded = _encode_metadata(upgrade_metadata(self.metadata))
                 arrow_schema = self.schema.with_metadata({METADATA_KEY: encoded}).serialize().to_pybytes()
                 self._parquet().add_key_value_metadata(
                     {b"ARROW:schema": base64.b64encode(arrow_schema), METADATA_KEY: encoded}

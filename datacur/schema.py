@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-POINT = pa.list_(pa.float64(), 2)  # one [x, y] point
+#: One [x, y] point, float32 (what TF++ trains on) since manifest schema version 2; version 1 stored
+#: float64 (datacur.manifest.upgrade_schema casts them; docs/manifest.md, "Schema versions").
+POINT = pa.list_(pa.float32(), 2)
 POINTS = pa.list_(POINT)  # a list of [x, y] points
 
 #: Keys of the CARLA leaderboard's `infractions` record (results.json.gz, checkpoint JSON); a

@@ -74,7 +74,7 @@ def test_kept_and_drop_reason_must_agree(manifest, tmp_path):
     [
         (lambda m: m.pop("routes"), "metadata lacks 'routes'"),
         (lambda m: m.update(schema_version="1"), "schema_version should be an integer"),
-        (lambda m: m.update(schema_version=99), "schema_version 99 is not one this datacur reads [1]"),
+        (lambda m: m.update(schema_version=99), "schema_version 99 is not one this datacur reads [1, 2]"),
         (lambda m: m.update(lineage=[]), "lineage should be a non-empty list of steps"),
         (lambda m: m.update(lineage=[{"command": "index"}]), "lineage step 0 lacks 'parameters', 'rows_out'"),
         (

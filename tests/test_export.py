@@ -88,7 +88,8 @@ def test_a_filtered_manifest_makes_a_filtered_pack(manifests, tmp_path):
         assert file["labels"].dtype["frame"] == filtered["frame"].to_numpy().dtype
         assert file["labels"].dtype["speed"] == filtered["speed"].to_numpy().dtype
         assert file["labels"].chunks is not None and file["labels"].compression == "gzip"
-        assert file["checkpoints"].dtype == np.float64 and file["checkpoints"].compression == "gzip"
+        # the manifest's float type (float32 since manifest schema version 2), so the round trip is exact
+        assert file["checkpoints"].dtype == np.float32 and file["checkpoints"].compression == "gzip"
         lineage = json.loads(file.attrs["lineage"])
     assert [step["command"] for step in lineage] == ["index", "filter", "export"]
 

@@ -114,14 +114,14 @@ def test_a_file_that_is_not_a_manifest_is_never_overwritten(dataset, tmp_path):
 
 
 def test_a_manifest_of_another_schema_version_is_replaced(dataset, tmp_path):
-    from datacur.manifest import write_manifest
+    from datacur.manifest import SCHEMA_VERSION, write_manifest
 
     out = tmp_path / "m.parquet"
     index_dataset([dataset], out, workers=1)
     old = read_manifest(out)
     write_manifest(old, out, {**read_metadata(out), "schema_version": 0})
     summary = index_dataset([dataset], out, workers=1)
-    assert summary.routes_read == 3 and read_metadata(out)["schema_version"] == 1
+    assert summary.routes_read == 3 and read_metadata(out)["schema_version"] == SCHEMA_VERSION
 
 
 def test_ctrl_c_while_workers_start_is_held_and_raised_after(tmp_path):

@@ -4,6 +4,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 from factories import results, sample_measurements, write_json_gz, write_route
 from hypothesis import HealthCheck, example, given, settings
@@ -22,6 +23,11 @@ def scan(root, route=ROUTE):
     return result.table.to_pylist(), result.info
 
 
+def as_float32(points):
+    """[x, y] points as the manifest stores them: each coordinate rounded to the nearest float32."""
+    return np.asarray(points, dtype=np.float64).astype(np.float32).tolist()
+
+
 def test_valid_route_has_all_columns_and_labels(tmp_path):
     write_route(tmp_path, ROUTE, frames=3, results=results("Completed", 70.0, collisions_vehicle=1))
     rows, info = scan(tmp_path)
@@ -36,9 +42,11 @@ def test_valid_route_has_all_columns_and_labels(tmp_path):
         3,
     )
     assert first["target_speed"] == sample["target_speed"] and first["brake"] is False
-    assert first["checkpoints"] == sample["route"] and len(first["checkpoints"]) == 20
+    # float32 points (manifest schema version 2): each coordinate is the nearest float32 of the JSON value
+    assert first["checkpoints"] == as_float32(sample["route"]) and len(first["checkpoints"]) == 20
+    assert first["checkpoints"] != sample["route"]  # the sample's coordinates are not float32 values
     assert (first["x"], first["y"]) == tuple(sample["pos_global"])
-    assert first["target_point"] == sample["target_point"] and first["command"] == 4
+    assert first["target_point"] == as_float32(sample["target_point"]) and first["command"] == 4
     assert first["route_status"] == "Completed" and first["route_score"] == 70.0
     assert first["infractions_collisions_vehicle"] == 1 and first["num_infractions"] == 1
     assert first["measurements_path"] == f"{ROUTE}/measurements/0000.json.gz"
@@ -295,7 +303,7 @@ def test_a_non_finite_value_that_is_not_a_label_is_kept(tmp_path):
     assert math.isnan(rows[0]["steer"]) and rows[0]["angle"] == -math.inf
     assert rows[0]["target_point"] == [math.inf, 1.0]
     assert rows[0]["speed"] == sample_measurements()["speed"]
-    assert rows[0]["checkpoints"] == sample_measurements()["route"]
+    assert rows[0]["checkpoints"] == as_float32(sample_measurements()["route"])
 
 
 def test_nan_in_results_is_read(tmp_path):

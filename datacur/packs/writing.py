@@ -94,8 +94,10 @@ def _column_arrays(
         flat = pc.list_flatten(pc.list_flatten(column))
         if flat.null_count or pc.list_flatten(column).null_count:
             return None
-        coordinates = flat.to_numpy(zero_copy_only=False).astype(np.float64).reshape(-1, 2)
-        padded = np.zeros((len(column), max(points, 1), 2), dtype=np.float64)
+        # The manifest's float type (float32 since manifest schema version 2), so packs read back exactly.
+        dtype = np.float32 if pa.types.is_float32(kind.value_type.value_type) else np.float64
+        coordinates = flat.to_numpy(zero_copy_only=False).astype(dtype).reshape(-1, 2)
+        padded = np.zeros((len(column), max(points, 1), 2), dtype=dtype)
         starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         slots = np.arange(padded.shape[1])
         # Slot k of a frame holds its point min(k, count - 1): padded by repeating the last point, as TF++.

@@ -33,7 +33,8 @@ def checkpoint_angle(checkpoint: int = TIMELINE_CHECKPOINT, dtype: pl.DataType |
         x, y = point.arr.get(0), point.arr.get(1)
     else:
         x, y = point.list.get(0, null_on_oob=True), point.list.get(1, null_on_oob=True)
-    return pl.arctan2(y, x).degrees().alias("checkpoint_angle")
+    # In float64 whatever the points' storage (float32 since schema version 2), as the filter computes.
+    return pl.arctan2(y.cast(pl.Float64), x.cast(pl.Float64)).degrees().alias("checkpoint_angle")
 
 
 def example_routes(frame: pl.DataFrame, count: int = 3) -> list[dict[str, Any]]:

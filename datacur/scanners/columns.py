@@ -60,7 +60,7 @@ def build_table(
 
 
 def points_array(routes: Sequence[Sequence[Sequence[float]] | None], validated: bool = False) -> pa.Array:
-    """A list<[x, y]> column from per-frame sequences of [x, y] number pairs (None for a null row).
+    """A list<[x, y]> column (float32 points, schema.POINTS) from per-frame sequences of [x, y] number pairs (None for a null row).
 
     Builds the Arrow buffers directly (offsets, flat coordinates): several times faster than
     `pa.array` on nested Python lists. ValueError if any row is not a list of [x, y] numbers;
@@ -71,8 +71,9 @@ def points_array(routes: Sequence[Sequence[Sequence[float]] | None], validated: 
         type(point) is list and len(point) == 2 for route in routes if route is not None for point in route
     ):
         raise ValueError("not a list of [x, y] points")
+    # float32 (schema.POINT): Arrow converts each Python float to the nearest float32, as numpy's astype.
     flat = pa.array(
-        [c for route in routes if route is not None for point in route for c in point], type=pa.float64()
+        [c for route in routes if route is not None for point in route for c in point], type=pa.float32()
     )
     if flat.null_count:
         raise ValueError("null coordinate")
