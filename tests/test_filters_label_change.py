@@ -271,8 +271,11 @@ def test_chunked_angles_agree_with_one_chunk_at_every_boundary(monkeypatch):
     }
     frame = manifest(route_rows(frames=60, checkpoints=lists, target_speed={7: None}))
     whole = checkpoint_angles(frame, 10), label_change_mask(frame)
+    order = rng.permutation(frame.height)
+    shuffled = frame[order]  # predecessors anywhere: their angles are computed apart
     for chunk in (1, 7, 59):  # chunk edges inside the route, a predecessor in the chunk before
         monkeypatch.setattr(rule, "CHUNK_ROWS", chunk)
         assert np.array_equal(checkpoint_angles(frame, 10), whole[0], equal_nan=True)
         assert label_change_mask(frame).to_list() == whole[1].to_list()
+        assert label_change_mask(shuffled).to_list() == whole[1].gather(order).to_list()
     assert np.isnan(whole[0][5]).all() and not np.isnan(whole[0][0]).any()
