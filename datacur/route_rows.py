@@ -12,7 +12,6 @@ from types import TracebackType
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 #: A route's key: (root, route) as the manifest writes them.
@@ -72,6 +71,8 @@ class RouteRows:
 
 def _route_slices(file: pq.ParquetFile) -> dict[RouteKey, tuple[int, int]]:
     """Per (root, route), its (offset, length) row range: where the key changes from row to row."""
+    import pyarrow.compute as pc  # here: ~65 ms of imports a fresh index (nothing to reuse) never needs
+
     table = file.read(columns=["root", "route"])
     count = table.num_rows
     if count == 0:

@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import click
-from tqdm import tqdm
+
+if TYPE_CHECKING:  # tqdm (~65 ms of imports) is imported when a bar is first drawn
+    from tqdm import tqdm
 
 
 class RouteProgress:
@@ -24,6 +26,8 @@ class RouteProgress:
         if not self.enabled:
             return
         if self.bar is None:
+            from tqdm import tqdm
+
             self.bar = tqdm(total=total, unit=self.unit, file=sys.stderr, dynamic_ncols=True, leave=False)
         elapsed = max(time.perf_counter() - self.started, 1e-9)
         self.bar.set_postfix_str(f"{frames:,} frames, {frames / elapsed:,.0f} frames/s", refresh=False)

@@ -7,6 +7,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 from datacur.schema import POINTS
@@ -79,8 +80,14 @@ def points_array(routes: Sequence[Sequence[Sequence[float]] | None], validated: 
         raise ValueError("null coordinate")
     offsets = pa.array([0, *itertools.accumulate(lengths)], type=pa.int32())
     points = pa.FixedSizeListArray.from_arrays(flat, 2)
-    mask = pa.array([route is None for route in routes], type=pa.bool_())
-    return pa.ListArray.from_arrays(offsets, points, type=POINTS, mask=mask)
+    # The validity bitmap by hand: `ListArray.from_arrays(mask=...)` imports pyarrow.compute (~60 ms
+    # of every worker's start-up).
+    nulls = [route is None for route in routes]
+    null_count = sum(nulls)
+    validity = pa.py_buffer(np.packbits(np.logical_not(nulls), bitorder="little")) if null_count else None
+    return pa.ListArray.from_buffers(
+        POINTS, len(routes), [validity, offsets.buffers()[1]], null_count=null_count, children=[points]
+    )
 
 
 def frame_counts(errors: list[tuple[str, str] | None]) -> dict[str, Any]:
