@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple, overload
@@ -494,7 +495,10 @@ def filter_manifest_file(
     summary = {k: v for k, v in report.to_dict().items() if k not in ("rows_in", "rows_out")}
     rows_out = report.rows_in if keep_all else report.rows_out
     step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)
-    with ManifestWriter(target, schema) as writer:
+    with ManifestWriter(target, schema) as writer, ThreadPoolExecutor(1) as behind:
+        # The Parquet encoding (GIL released) runs in a thread while the next batch is read and
+        # filtered: at most one batch is in flight, so memory stays at about two batches.
+        writing: Future[None] | None = None
         offset = 0
         for batch in source.iter_batches(batch_size=STREAM_BATCH_ROWS, columns=inputs):
             part = decisions.slice(offset, batch.num_rows)
@@ -502,7 +506,12 @@ def filter_manifest_file(
             table = pa.Table.from_batches([batch])
             for name in written:
                 table = table.append_column(schema.field(name), part.column(name))
-            writer.write(table if keep_all else table.filter(part.column("kept")))
+            table = table if keep_all else table.filter(part.column("kept"))
+            if writing is not None:
+                writing.result()  # raises the writer's error, if any
+            writing = behind.submit(writer.write, table)
+        if writing is not None:
+            writing.result()
         writer.metadata = with_lineage(metadata, step)
     return FilterRun(target, report)
 

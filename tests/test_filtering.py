@@ -421,6 +421,34 @@ def test_a_filter_reading_a_column_it_does_not_declare_is_a_plugin_error():
 # --- from a file, streamed -----------------------------------------------------------------------
 
 
+def test_a_write_that_fails_mid_stream_leaves_the_old_output(tmp_path, monkeypatch):
+    from factories import synthetic, write
+
+    from datacur import filtering
+    from datacur.errors import OutputError
+    from datacur.manifest import ManifestWriter
+
+    path = write(synthetic(routes=6, frames=40, seed=3), tmp_path / "raw.parquet")
+    out = tmp_path / "out.parquet"
+    filtering.filter_manifest_file(path, out)
+    before = out.read_bytes()
+    monkeypatch.setattr(filtering, "STREAM_BATCH_ROWS", 7)
+    writes = []
+    real_write = ManifestWriter.write
+
+    def failing_write(self, table):  # the third batch's write fails (in the write-behind thread)
+        writes.append(table.num_rows)
+        if len(writes) == 3:
+            raise OSError(28, "No space left on device")
+        real_write(self, table)
+
+    monkeypatch.setattr(ManifestWriter, "write", failing_write)
+    with pytest.raises(OutputError, match="cannot write .*out.parquet: No space left on device"):
+        filtering.filter_manifest_file(path, out, keep_all=True)
+    assert len(writes) == 3 and out.read_bytes() == before  # no later batch written, old output kept
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.parquet", "raw.parquet"]  # no temp file
+
+
 @pytest.mark.parametrize("keep_all", [False, True])
 @pytest.mark.parametrize(
     "chain", [None, ["route-policy:policy=all"], ["recipe", "towns:exclude=Town13", "stride:step=2"]]

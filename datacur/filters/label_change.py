@@ -13,7 +13,8 @@ never label changes and never kept. See docs/filters.md.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -151,7 +152,8 @@ def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoi
         return angles
     pairs = coordinates.reshape(-1, 2)[points.offset :]
     slots = np.arange(checkpoints)[None, :]
-    for start in range(0, rows, CHUNK_ROWS):
+
+    def fill(start: int) -> None:
         stop = min(start + CHUNK_ROWS, rows)
         length = lengths[start:stop, None]
         index = offsets[start:stop, None] + np.minimum(slots, length - 1)
@@ -161,7 +163,22 @@ def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoi
         chunk = np.degrees(np.arctan2(xy[..., 1], xy[..., 0]))
         chunk[empty] = np.nan
         angles[start:stop] = chunk
+
+    _each_chunk(fill, rows)
     return angles
+
+
+def _each_chunk(work: Callable[[int], None], rows: int) -> None:
+    """`work(start)` for each chunk of CHUNK_ROWS rows, in two threads when there are several
+    chunks: numpy releases the GIL in the gathers and ufuncs, so the chunks run side by side."""
+    starts = range(0, rows, CHUNK_ROWS)
+    if len(starts) < 4:
+        for start in starts:
+            work(start)
+        return
+    with ThreadPoolExecutor(2) as pool:
+        for _ in pool.map(work, starts):
+            pass
 
 
 def _point_lists(column: pl.Series) -> pa.ListArray | pa.LargeListArray | None:
@@ -187,9 +204,12 @@ def max_turn(angles: FloatArray, before: IntArray) -> FloatArray:
     """Per row, max_i |wrap180(angles[row, i] - angles[before[row], i])|, CHUNK_ROWS rows at a time
     (NaN where either side is NaN)."""
     turn = np.empty(len(angles))
-    for start in range(0, len(angles), CHUNK_ROWS):
+
+    def fill(start: int) -> None:
         stop = min(start + CHUNK_ROWS, len(angles))
         turn[start:stop] = np.abs(wrap180(angles[start:stop] - angles[before[start:stop]])).max(axis=1)
+
+    _each_chunk(fill, len(angles))
     return turn
 
 
