@@ -42,15 +42,22 @@ def read_file(path: str | os.PathLike[str], dir_fd: int | None = None) -> tuple[
     fd = os.open(path, os.O_RDONLY, dir_fd=dir_fd)
     try:
         stat = os.fstat(fd)
-        data = os.read(fd, stat.st_size + 1)  # one byte more than the size: a short read means EOF
-        if len(data) > stat.st_size:  # the file grew since fstat
-            chunks = [data]
-            while chunk := os.read(fd, 1 << 20):
-                chunks.append(chunk)
-            data = b"".join(chunks)
+        data = _read_to_end(fd, stat.st_size + 1)  # one byte more than the size: it grew if filled
     finally:
         os.close(fd)
     return data, stat.st_size, stat.st_mtime_ns
+
+
+def _read_to_end(fd: int, first: int) -> bytes:
+    """The bytes of the open file `fd` from where it stands to its end: one read of `first` bytes,
+    and more reads only when that one came back full (a short read of a regular file is its end)."""
+    data = os.read(fd, first)
+    if len(data) < first:
+        return data
+    chunks = [data]
+    while chunk := os.read(fd, 1 << 20):
+        chunks.append(chunk)
+    return b"".join(chunks)
 
 
 class Folder:
@@ -78,25 +85,21 @@ class Folder:
     def read(self, name: str) -> bytes:
         """The bytes of file `name`, read to its end without an fstat (about 40% cheaper than
         `read_file` for a 1 KB file: one open, one or two reads, one close)."""
-        if self.fd is None:
-            raise self.error or OSError(f"{self.path}: folder not open")
-        fd = os.open(name, os.O_RDONLY, dir_fd=self.fd)
+        fd = os.open(name, os.O_RDONLY, dir_fd=self._open_fd())
         try:
-            data = os.read(fd, READ_CHUNK)
-            if len(data) == READ_CHUNK:  # a large file: read on to its end
-                chunks = [data]
-                while chunk := os.read(fd, 1 << 20):
-                    chunks.append(chunk)
-                data = b"".join(chunks)
+            return _read_to_end(fd, READ_CHUNK)
         finally:
             os.close(fd)
-        return data
 
     def read_stat(self, name: str) -> tuple[bytes, int, int]:
         """`read_file` of file `name`: its bytes, size and mtime (ns) from an fstat."""
+        return read_file(name, dir_fd=self._open_fd())
+
+    def _open_fd(self) -> int:
+        """The folder's descriptor; the error of its open if that failed (or outside the block)."""
         if self.fd is None:
             raise self.error or OSError(f"{self.path}: folder not open")
-        return read_file(name, dir_fd=self.fd)
+        return self.fd
 
 
 #: First read of `Folder.read`: frame files are ~1-20 KB; a larger one takes a few more reads.
