@@ -134,10 +134,9 @@ def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoi
     widened to float64 before the atan2) and gathers CHUNK_ROWS rows at a time.
     """
     rows = frame.height
-    angles = np.full((rows, checkpoints), np.nan)
     lists = _point_lists(frame["checkpoints"])
     if lists is None or rows == 0:
-        return angles
+        return np.full((rows, checkpoints), np.nan)
     offsets = np.asarray(lists.offsets, dtype=np.int64)
     lengths = np.diff(offsets)
     if lists.null_count:
@@ -149,7 +148,8 @@ def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoi
         starts = 2 * (points.offset + np.flatnonzero(~np.asarray(points.is_valid())))
         coordinates[starts] = coordinates[starts + 1] = np.nan
     if coordinates.size == 0:
-        return angles
+        return np.full((rows, checkpoints), np.nan)
+    angles = np.empty((rows, checkpoints))  # every row is written by its chunk below
     pairs = coordinates.reshape(-1, 2)[points.offset :]
     slots = np.arange(checkpoints)[None, :]
 
