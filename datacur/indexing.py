@@ -431,7 +431,10 @@ def run_tasks(
             executor = ProcessPoolExecutor(
                 workers, mp_context=context, initializer=init_worker, initargs=(builtin,)
             )
-            results = executor.map(task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+            try:
+                results = executor.map(task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+            except OSError as error:  # a worker died while the next was being started (its pipes closed)
+                raise BrokenProcessPool(str(error)) from error
         yield from results
         finished = True
     except BrokenProcessPool:

@@ -392,6 +392,25 @@ def _children():
     return frozenset(child.pid for child in multiprocessing.active_children())
 
 
+def test_a_worker_dying_while_the_next_one_starts_is_the_same_clean_error(tmp_path, monkeypatch):
+    # The race the killed-worker test below hits now and then: the executor's pipes are closed
+    # (a worker died) while it still starts the next worker for a submitted task: OSError.
+    from concurrent.futures import ProcessPoolExecutor
+
+    from datacur.synth import synthesize
+
+    synthesize(tmp_path / "data", routes=4, seed=0, faults=False, frames=(5, 5), sensors=())
+    out = tmp_path / "out" / "m.parquet"
+
+    def map_on_closed_pipes(self, *args, **kwargs):
+        raise OSError("handle is closed")
+
+    monkeypatch.setattr(ProcessPoolExecutor, "map", map_on_closed_pipes)
+    with pytest.raises(ScanError, match="a worker process died"):
+        index_dataset([tmp_path / "data"], out, workers=2)
+    assert not out.parent.exists() or list(out.parent.iterdir()) == []
+
+
 def test_a_killed_worker_fails_the_run_and_leaves_the_old_manifest(tmp_path):
     import threading
 
