@@ -477,7 +477,7 @@ def filter_manifest_file(
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
     written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)
-    decisions = to_arrow(decided.select(OUTPUT_COLUMNS))
+    decisions = to_arrow(decided.select(OUTPUT_COLUMNS if keep_all else ("kept", "keep_reason")))
     del decided
     inputs = [name for name in names if name not in OUTPUT_COLUMNS]
     schema = pa.schema(

@@ -5,7 +5,7 @@ import pytest
 from factories import manifest, route_rows
 
 from datacur.errors import ManifestError, PluginError
-from datacur.filters.route_policy import FAILED_STATUSES, FILTER, route_policy_reasons
+from datacur.filters.route_policy import FAILED_STATUSES, FILTER, policy_reason, route_policy_reasons
 
 
 def reasons(policy: str = "tfpp", **routes) -> dict[str, str | None]:
@@ -71,6 +71,34 @@ def test_first_rule_in_order_names_the_drop():
 def test_only_the_route_folder_name_counts_for_failed():
     frame = manifest(route_rows("FAILED_scenario/Town12_Rep0_a", frames=1))
     assert route_policy_reasons(frame)["drop_reason"].to_list() == [None]
+
+
+def test_failed_folder_is_the_last_part_of_the_route_starting_with_failed():
+    # The rule as TF++ states it (split at "/", the last part starts with FAILED_), on routes where
+    # the word occurs elsewhere, twice, at the end, or not at all; the filter's expression agrees.
+    routes = [
+        "FAILED_a",
+        "S/FAILED_Town12_Rep0_a",
+        "FAILED_S/Town12",
+        "S/xFAILED_a",
+        "S/FAILED_",
+        "S/FAILED_a/",
+        "FAILED_S/FAILED_b",
+        "A/B/C/FAILED_d",
+        "S/FAILED",
+        "S/failed_a",
+        "",
+        None,
+    ]
+    rule = pl.col("route").str.split("/").list.last().str.starts_with("FAILED_").fill_null(False)
+    frame = pl.DataFrame(
+        {"route": routes, "route_status": "Perfect", "route_score": 100.0, "num_infractions": 0},
+        schema_overrides={"route": pl.String},
+    ).with_columns(infractions_min_speed_infractions=pl.lit(0))
+    expected = frame.select(rule)["route"].to_list()
+    got = frame.select(policy_reason("tfpp") == "failed_folder").fill_null(False).to_series().to_list()
+    assert got == expected
+    assert expected == [True, True, False, False, True, False, True, True, False, False, False, False]
 
 
 def test_other_policies():

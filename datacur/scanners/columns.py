@@ -12,6 +12,8 @@ import pyarrow as pa
 
 from datacur.schema import POINTS
 
+_chain = itertools.chain.from_iterable
+
 
 def _to_array(values: Sequence[object] | pa.Array, arrow_type: pa.DataType) -> pa.Array:
     """An Arrow array of `values`; a value that does not fit the type becomes null instead of failing."""
@@ -41,23 +43,37 @@ def build_table(
 ) -> pa.Table:
     """One row per frame: frame/valid/error columns, route-level constants, per-frame values, paths."""
     count = len(frames)
-    per_frame = {
-        "frame": frames,
-        "valid": [e is None for e in errors],
-        "error": [e[1] if e else None for e in errors],
-        "error_kind": [e[0] if e else None for e in errors],
-        **frame_columns,
-        **paths,
-    }
+    flags: dict[str, Sequence[object] | pa.Array]
+    if any(errors):
+        flags = {
+            "valid": [e is None for e in errors],
+            "error": [e[1] if e else None for e in errors],
+            "error_kind": [e[0] if e else None for e in errors],
+        }
+    else:  # the usual route: every frame valid
+        flags = {"valid": _repeat(True, pa.bool_(), count)}
+    per_frame = {"frame": frames, **flags, **frame_columns, **paths}
     arrays: list[pa.Array] = []
     for field in schema:
         if field.name in per_frame:
             arrays.append(_to_array(per_frame[field.name], field.type))
         elif field.name in route_values:
-            arrays.append(_to_array([route_values[field.name]] * count, field.type))
+            arrays.append(_repeat(route_values[field.name], field.type, count))
         else:
             arrays.append(pa.nulls(count, type=field.type))
     return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _repeat(value: object, arrow_type: pa.DataType, count: int) -> pa.Array:
+    """`value` `count` times (a route-level constant), null if it does not fit the type: as
+    `_to_array([value] * count)`, 2-3x cheaper (measured on 200 rows)."""
+    if value is None:
+        return pa.nulls(count, type=arrow_type)
+    try:
+        scalar = pa.scalar(value, type=arrow_type)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
+        return pa.nulls(count, type=arrow_type)
+    return pa.repeat(scalar, count)
 
 
 def points_array(routes: Sequence[Sequence[Sequence[float]] | None], validated: bool = False) -> pa.Array:
@@ -72,12 +88,16 @@ def points_array(routes: Sequence[Sequence[Sequence[float]] | None], validated: 
         type(point) is list and len(point) == 2 for route in routes if route is not None for point in route
     ):
         raise ValueError("not a list of [x, y] points")
-    # float32 (schema.POINT): Arrow converts each Python float to the nearest float32, as numpy's astype.
-    flat = pa.array(
-        [c for route in routes if route is not None for point in route for c in point], type=pa.float32()
-    )
-    if flat.null_count:
-        raise ValueError("null coordinate")
+    present = [route for route in routes if route is not None]
+    # float32 (schema.POINT): each Python float becomes the nearest float32, in Arrow as in numpy.
+    if validated:  # numbers, as a typed decoder gave them: numpy's C loop over the flattened points
+        with np.errstate(over="ignore"):  # a value past float32's range is inf, silently as in Arrow
+            coordinates = np.fromiter(_chain(_chain(present)), np.float32, 2 * sum(lengths))
+        flat = pa.array(coordinates)
+    else:  # Arrow refuses what is not a number (numpy would parse a string)
+        flat = pa.array([c for route in present for point in route for c in point], type=pa.float32())
+        if flat.null_count:
+            raise ValueError("null coordinate")
     offsets = pa.array([0, *itertools.accumulate(lengths)], type=pa.int32())
     points = pa.FixedSizeListArray.from_arrays(flat, 2)
     # The validity bitmap by hand: `ListArray.from_arrays(mask=...)` imports pyarrow.compute (~60 ms

@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.compute as pc
 
 from datacur.errors import ScanError
 from datacur.packs.layout import INDEX_NAME, SUFFIX, decode_schema
@@ -129,9 +128,11 @@ class Hdf5PackScanner(Scanner):
             kinds = (
                 packed["error_kind"] if "error_kind" in packed.schema.names else pa.nulls(count, pa.string())
             )
-            invalid = pc.invert(pc.fill_null(packed["valid"], False)).to_numpy(zero_copy_only=False)
-            for row, (bad, kind) in enumerate(zip(invalid, kinds.to_pylist(), strict=True)):
-                if bad:
+            # Not pyarrow.compute: loading this scanner (format detection) would import it (~70 ms).
+            for row, (valid, kind) in enumerate(
+                zip(packed["valid"].to_pylist(), kinds.to_pylist(), strict=True)
+            ):
+                if valid is not True:  # false or null
                     errors[row] = (kind or "invalid", "")
         info.update(
             {k: v for k, v in source.items() if k not in info and k not in ("fingerprint", "error")},

@@ -137,9 +137,9 @@ def frames_by_folder(listing: dict[str, list[str]], suffixes: dict[str, str]) ->
         suffix = suffixes[folder]
         if reference is not None:
             frames, stems = reference
-            expected = [stem + suffix for stem in stems]
-            if names == expected:
-                result[folder] = dict(zip(frames, expected, strict=True))
+            # One C-level join and compare instead of a name per stem (NUL is in no file name).
+            if len(names) == len(stems) and "\0".join(names) == f"{suffix}\0".join(stems) + suffix:
+                result[folder] = dict(zip(frames, names, strict=True))
                 continue
         found = frames_from_names(names, suffix)
         result[folder] = found
