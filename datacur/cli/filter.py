@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from datacur import filtering
+from datacur import filtering, pandas_probe
 from datacur.cli.options import given, list_option, options, output_option, param_option, usage_errors
 from datacur.errors import PluginError
 from datacur.filters.base import UnknownValueError
@@ -51,6 +51,7 @@ def filter_command(
     hint = "'--preset'" if preset else "'--filter'"
     with usage_errors(hint, PluginError), usage_errors(None, filtering.ChainOptionError):
         steps = filtering.recipe_chain(specs, given(recipe), preset)
+    pandas_probe.skip_if_only_datacur(step.filter.apply for step in steps)  # built-ins: ~0.2 s less
     with usage_errors("'--filter'", UnknownValueError):  # a value the manifest lacks: a typo
         run = filtering.filter_manifest_file(manifest, output, steps, seed=seed, keep_all=keep_all)
     click.echo(run.format())

@@ -4,17 +4,13 @@ spawned workers start fast."""
 from __future__ import annotations
 
 import gc
-import importlib.abc
 import signal
-import sys
-from collections.abc import Sequence
-from importlib.machinery import ModuleSpec
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pyarrow as pa
 
+from datacur.pandas_probe import skip_pyarrow_pandas_probe
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text, undecodable_names
 
@@ -56,39 +52,12 @@ def init_worker(builtin_scanner: bool = False) -> None:
 
     Ctrl-C reaches the whole process group; only the main process handles it (it stops the pool
     and removes the partial output), so workers ignore it and print no tracebacks. For a built-in
-    scanner, pyarrow's pandas probe is skipped (see `skip_pyarrow_pandas_probe`).
+    scanner, pyarrow's pandas probe is skipped (datacur.pandas_probe; not for a third-party
+    scanner, which may hand pandas objects to `pa.array`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if builtin_scanner:
         skip_pyarrow_pandas_probe()
-
-
-class _NoPandas(importlib.abc.MetaPathFinder):
-    def find_spec(
-        self, name: str, path: Sequence[str] | None = None, target: ModuleType | None = None
-    ) -> ModuleSpec | None:
-        if name == "pandas" or name.startswith("pandas."):
-            raise ImportError("pandas is not probed in datacur's scan workers")
-        return None
-
-
-def skip_pyarrow_pandas_probe() -> None:
-    """Keep pyarrow from importing pandas in this process just to look at `pa.array`'s input.
-
-    pyarrow's first `pa.array()` imports pandas (about 0.3 s of a worker's start-up, apache/arrow
-    #34994) only to check whether the values are pandas objects. The built-in scanners pass plain
-    Python and numpy values, so the probe is made to fail once here; pyarrow then skips it, and
-    still imports pandas when asked for a pandas conversion (`Table.from_pandas`, `to_pandas`).
-    Not done for third-party scanners, which may hand pandas objects to `pa.array`.
-    """
-    if "pandas" in sys.modules:
-        return
-    finder = _NoPandas()
-    sys.meta_path.insert(0, finder)
-    try:
-        pa.array([0])
-    finally:
-        sys.meta_path.remove(finder)
 
 
 def to_ipc(table: pa.Table) -> bytes:

@@ -1,0 +1,50 @@
+"""Keeping pyarrow from importing pandas just to look at its inputs (~0.2-0.35 s of a process).
+
+pyarrow's first `pa.array()` (and its first `to_numpy()`, `np.asarray` of an Arrow array, ...)
+imports pandas only to check whether the values are pandas objects (apache/arrow#34994). datacur's
+own code hands pyarrow plain Python, numpy and Arrow values, so a process that runs only datacur's
+code (a scan worker of a built-in scanner; `datacur filter` with built-in filters) makes that probe
+fail once, and pyarrow then skips it. Not done where third-party code runs: pyarrow still converts
+pandas objects after the skip, but through its generic path (a tz-aware nanosecond series, for one,
+comes out in microseconds).
+"""
+
+from __future__ import annotations
+
+import importlib.abc
+import sys
+from collections.abc import Iterable, Sequence
+from importlib.machinery import ModuleSpec
+from types import ModuleType
+
+import pyarrow as pa
+
+
+class _NoPandas(importlib.abc.MetaPathFinder):
+    def find_spec(
+        self, name: str, path: Sequence[str] | None = None, target: ModuleType | None = None
+    ) -> ModuleSpec | None:
+        if name == "pandas" or name.startswith("pandas."):
+            raise ImportError("pandas is not probed by pyarrow in this datacur process")
+        return None
+
+
+def skip_pyarrow_pandas_probe() -> None:
+    """Make pyarrow's pandas probe fail once in this process, unless pandas is already imported
+    (then the probe costs nothing). pyarrow still imports pandas when asked for a pandas
+    conversion (`Table.from_pandas`, `to_pandas`)."""
+    if "pandas" in sys.modules:
+        return
+    finder = _NoPandas()
+    sys.meta_path.insert(0, finder)
+    try:
+        pa.array([0])
+    finally:
+        sys.meta_path.remove(finder)
+
+
+def skip_if_only_datacur(code: Iterable[object]) -> None:
+    """`skip_pyarrow_pandas_probe()` when every function in `code` (e.g. the `apply` of each filter
+    of a chain) is datacur's own, defined in a `datacur.` module; else nothing."""
+    if all(str(getattr(function, "__module__", "")).startswith("datacur.") for function in code):
+        skip_pyarrow_pandas_probe()
