@@ -28,7 +28,6 @@ from datacur.manifest import (
     check_replaceable,
     lineage_step,
     no_rows,
-    read_manifest,
     read_metadata,
     require_columns,
     to_arrow,
@@ -471,9 +470,10 @@ def filter_manifest_file(
     with a `filter` lineage step appended to the input's metadata. Nothing is written on error.
     Returns a FilterRun: (path written, report); `.format()` is what `datacur filter` prints.
 
-    Only the columns the filters read are loaded to decide; the manifest itself is then streamed
-    through in batches, so memory holds the decisions and one batch, not the whole manifest
-    (1M rows: 1.3 GB peak instead of 3.2 GB; docs/performance.md).
+    Only the columns the filters read are loaded to decide (and kept for the output, not read
+    again); the other columns are then streamed through in batches, so memory holds those columns,
+    the decisions and about two batches, not the whole manifest (1M rows: 1.3 GB peak instead of
+    3.2 GB; docs/performance.md).
     """
     steps = build_chain(filters)
     target = Path(output) if output is not None else default_output(path)
@@ -481,7 +481,10 @@ def filter_manifest_file(
     metadata = read_metadata(path)
     source = pq.ParquetFile(path)
     names = source.schema_arrow.names
-    frame = read_manifest(path, columns=view_columns(steps, names))
+    # The columns the filters read are read once: for the decisions, and as the output's columns.
+    viewed = source.read(columns=view_columns(steps, names))
+    frame = pl.from_arrow(viewed)
+    assert isinstance(frame, pl.DataFrame)  # from a Table, always
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
@@ -509,10 +512,15 @@ def filter_manifest_file(
         # filtered: at most one batch is in flight, so memory stays at about two batches.
         writing: Future[None] | None = None
         offset = 0
-        for batch in source.iter_batches(batch_size=STREAM_BATCH_ROWS, columns=inputs):
+        rest = [name for name in inputs if name not in viewed.column_names]
+        for batch in source.iter_batches(batch_size=STREAM_BATCH_ROWS, columns=rest):
             part = decisions.slice(offset, batch.num_rows)
+            columns = {name: pa.chunked_array([batch.column(name)]) for name in rest}
+            columns |= {
+                name: viewed.column(name).slice(offset, batch.num_rows) for name in viewed.column_names
+            }
             offset += batch.num_rows
-            table = pa.Table.from_batches([batch])
+            table = pa.Table.from_arrays([columns[name] for name in inputs], names=inputs)
             for name in written:
                 table = table.append_column(schema.field(name), part.column(name))
             table = table if keep_all else table.filter(part.column("kept"))
