@@ -42,13 +42,13 @@ def read_file(path: str | os.PathLike[str], dir_fd: int | None = None) -> tuple[
     fd = os.open(path, os.O_RDONLY, dir_fd=dir_fd)
     try:
         stat = os.fstat(fd)
-        data = _read_to_end(fd, stat.st_size + 1)  # one byte more than the size: it grew if filled
+        data = read_to_end(fd, stat.st_size + 1)  # one byte more than the size: it grew if filled
     finally:
         os.close(fd)
     return data, stat.st_size, stat.st_mtime_ns
 
 
-def _read_to_end(fd: int, first: int) -> bytes:
+def read_to_end(fd: int, first: int) -> bytes:
     """The bytes of the open file `fd` from where it stands to its end: one read of `first` bytes,
     and more reads only when that one came back full (a short read of a regular file is its end)."""
     data = os.read(fd, first)
@@ -87,7 +87,7 @@ class Folder:
         `read_file` for a 1 KB file: one open, one or two reads, one close)."""
         fd = os.open(name, os.O_RDONLY, dir_fd=self._open_fd())
         try:
-            return _read_to_end(fd, READ_CHUNK)
+            return read_to_end(fd, READ_CHUNK)
         finally:
             os.close(fd)
 

@@ -15,7 +15,7 @@ import struct
 import zlib
 from collections.abc import Callable, Sequence
 
-from datacur.scanners.reading import FrameFileError, decode_json, gunzip
+from datacur.scanners.reading import FrameFileError, decode_json, gunzip, read_to_end
 from datacur.scanners.walk import disk_path
 
 #: File suffix -> the bytes every such file starts with (several: any of them).
@@ -93,7 +93,7 @@ def check_file(path: str, deep: bool = False) -> tuple[str, str] | None:
     except OSError as error:
         return "unreadable", f"cannot open: {error.strerror or error}"
     try:
-        data = os.read(fd, HEADER_BYTES) if not deep else _read_all(fd)
+        data = os.read(fd, HEADER_BYTES) if not deep else read_to_end(fd, 1 << 20)
     except OSError as error:  # e.g. a directory where a file should be
         return "unreadable", f"cannot read: {error.strerror or error}"
     finally:
@@ -113,13 +113,6 @@ def check_file(path: str, deep: bool = False) -> tuple[str, str] | None:
             except FrameFileError as error:
                 return error.kind, str(error)
     return None
-
-
-def _read_all(fd: int) -> bytes:
-    chunks = []
-    while chunk := os.read(fd, 1 << 20):
-        chunks.append(chunk)
-    return b"".join(chunks)
 
 
 def _gzip(data: bytes, path: str) -> None:
