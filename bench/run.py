@@ -167,6 +167,14 @@ def median(runs: list[Run]) -> float:
     return statistics.median(run.seconds for run in runs)
 
 
+def paired(runs: list[Run], yardsticks: list[Run], digits: int = 2) -> str:
+    """The median of the ratios of the runs made side by side (run k of each), and their range:
+    steadier than the ratio of the medians when the machine's speed drifts during the bench."""
+    ratios = sorted(a.seconds / b.seconds for a, b in zip(runs, yardsticks, strict=True))
+    spread = f", {ratios[0]:.{digits}f}-{ratios[-1]:.{digits}f}" if len(ratios) > 1 else ""
+    return f"paired runs: {statistics.median(ratios):.{digits}f}x{spread}"
+
+
 def goal(met: bool) -> str:
     return "met" if met else "NOT met"
 
@@ -197,7 +205,10 @@ def bench_index(frames: int, repeat: int, baseline: bool) -> None:
         f"max RSS {max(r.rss_mb for r in ours):,.0f} MB)"
     )
     ratio = index / floor
-    print(f"  datacur index / read floor: {ratio:.2f}x  (goal <= 1.5x: {goal(ratio <= 1.5)})")
+    print(
+        f"  datacur index / read floor: {ratio:.2f}x  (goal <= 1.5x: {goal(ratio <= 1.5)}; "
+        f"{paired(ours, floors)})"
+    )
     if not base_times:
         print("  baseline: not run (--no-baseline)")
         return
@@ -364,10 +375,12 @@ def bench_filter(repeat: int) -> Path:
         f"  per-row Python loop:                      {loop:6.2f} s  (the same {same:,} route/frame/keep_reason rows)"
     )
     print(
-        f"  datacur filter / IO floor: {filtered / floor:.2f}x  (goal <= 1.2x: {goal(filtered / floor <= 1.2)})"
+        f"  datacur filter / IO floor: {filtered / floor:.2f}x  (goal <= 1.2x: {goal(filtered / floor <= 1.2)}; "
+        f"{paired(ours, floors)})"
     )
     print(
-        f"  loop / datacur filter:     {loop / filtered:.1f}x  (goal >= 15x: {goal(loop / filtered >= 15)})"
+        f"  loop / datacur filter:     {loop / filtered:.1f}x  (goal >= 15x: {goal(loop / filtered >= 15)}; "
+        f"{paired(loops, ours, digits=1)})"
     )
     floor_output.unlink()
     loop_output.unlink()
