@@ -483,8 +483,7 @@ def filter_manifest_file(
     names = source.schema_arrow.names
     # The columns the filters read are read once: for the decisions, and as the output's columns.
     viewed = source.read(columns=view_columns(steps, names))
-    frame = pl.from_arrow(viewed)
-    assert isinstance(frame, pl.DataFrame)  # from a Table, always
+    frame = pl.DataFrame(viewed)
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
