@@ -7,22 +7,10 @@ from typing import Any
 
 import click
 
-from datacur.cli.options import PluginChoice, output_option, usage_errors
+from datacur.cli.options import format_option, output_option, usage_errors
 from datacur.cli.progress import RouteProgress
 from datacur.cli.shard_options import index_verb, shard_options
 from datacur.errors import PluginError
-
-
-class ScannerSpec(PluginChoice):
-    """`NAME[:key=value,...]`: an installed scanner (or `auto`) and its parameters."""
-
-    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> str:
-        name, colon, rest = str(value).partition(":")
-        return super().convert(name.strip(), param, ctx) + colon + rest
-
-
-#: `auto` or an installed scanner (the entry-point group `datacur.scanners`), with parameters.
-SCANNER = ScannerSpec("datacur.scanners", "format", also=("auto",))
 
 
 @click.command("index")
@@ -30,15 +18,7 @@ SCANNER = ScannerSpec("datacur.scanners", "format", also=("auto",))
     "roots", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False, path_type=Path)
 )
 @output_option("Manifest to write [default: manifests/<root folder name>.parquet].")
-@click.option(
-    "--format",
-    "fmt",
-    type=SCANNER,
-    default="auto",
-    show_default=True,
-    metavar="NAME[:key=value,...]",
-    help="Dataset layout: auto-detect, or a scanner name (pdm-lite, ...), e.g. roach:stats=FILE.",
-)
+@format_option("Dataset layout: auto-detect, or a scanner name (pdm-lite, ...), e.g. roach:stats=FILE.", True)
 @click.option("--workers", type=click.IntRange(min=1), help="Processes reading routes [default: all cores].")
 @shard_options()
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")

@@ -121,6 +121,29 @@ class PluginChoice(click.ParamType[str, Any]):
         self.fail(unknown_plugin_message(self.group, value), param, ctx)
 
 
+class ScannerSpec(PluginChoice):
+    """`NAME[:key=value,...]`: an installed scanner (or `auto`) and its parameters."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> str:
+        name, colon, rest = str(value).partition(":")
+        return super().convert(name.strip(), param, ctx) + colon + rest
+
+
+def format_option(help: str, parameters: bool = False) -> Callable[[F], F]:
+    """`--format` (into `fmt`): `auto` or an installed scanner (the entry-point group
+    `datacur.scanners`), with `:key=value,...` parameters when `parameters`."""
+    kind = ScannerSpec if parameters else PluginChoice
+    return click.option(
+        "--format",
+        "fmt",
+        type=kind("datacur.scanners", "format", also=("auto",)),
+        default="auto",
+        show_default=True,
+        metavar="NAME[:key=value,...]" if parameters else None,
+        help=help,
+    )
+
+
 def parsed(parse: Callable[[Any], Any]) -> Callable[[click.Context, click.Parameter, Any], Any]:
     """A click callback: the option's value through the library's `parse`, whose errors
     (DatacurError, ValueError) are invalid values of the option (exit 2)."""

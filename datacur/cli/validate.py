@@ -6,10 +6,7 @@ from pathlib import Path
 
 import click
 
-from datacur.cli.options import PluginChoice, output_option
-
-#: `auto` or an installed scanner, for a dataset root (the entry-point group `datacur.scanners`).
-SCANNER = PluginChoice("datacur.scanners", "format", also=("auto",))
+from datacur.cli.options import format_option, output_option
 
 
 @click.command("validate")
@@ -18,14 +15,7 @@ SCANNER = PluginChoice("datacur.scanners", "format", also=("auto",))
 @click.option("--strict", is_flag=True, help="Exit 1 when any problem is found.")
 @output_option("Write the problem table as Parquet (for --filter exclude-problems:file=PATH).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of the table.")
-@click.option(
-    "--format",
-    "fmt",
-    type=SCANNER,
-    default="auto",
-    show_default=True,
-    help="Layout of a dataset root: auto-detect, or a scanner name.",
-)
+@format_option("Layout of a dataset root: auto-detect, or a scanner name.")
 @click.option("--workers", type=click.IntRange(min=1), help="Worker processes [default: all cores].")
 def validate_command(
     source: Path,
