@@ -20,6 +20,7 @@ from datacur.report import aggregate, default_output, write_report
 from datacur.report.html import size
 from datacur.synth import synthesize
 
+#: The section ids of a report, in page order; `--compare` adds "compare" before "problems".
 SECTIONS = [
     "overview",
     "routes",
@@ -32,6 +33,7 @@ SECTIONS = [
     "expert-style",
     "problems",
 ]
+COMPARE_SECTIONS = [*SECTIONS[:-1], "compare", SECTIONS[-1]]
 
 
 class Page(HTMLParser):
@@ -108,7 +110,7 @@ def test_report_has_every_section_and_is_self_contained(compared):
     summary, text, _ = compared
     page = Page(text)
     ids = [section_id for section_id, _ in page.sections]
-    assert ids == [*SECTIONS[:9], "compare", "problems"]
+    assert ids == COMPARE_SECTIONS
     assert [title for _, title in page.sections] == summary.sections
     assert page.scripts == 1  # the inline table-sorting script (no src)
     assert page.references == []  # everything inline: no file, no URL

@@ -11,6 +11,7 @@ import re
 import pytest
 from browser import click_header, find_chromium, inspect_page
 from click.testing import CliRunner
+from test_report import COMPARE_SECTIONS
 
 from datacur.cli import cli
 from datacur.filtering import filter_manifest_file
@@ -23,19 +24,6 @@ pytestmark = pytest.mark.skipif(
     "without it the report cannot be checked in a browser",
 )
 
-SECTIONS = [
-    "overview",
-    "routes",
-    "metrics",
-    "scenarios",
-    "map",
-    "speed",
-    "profile",
-    "label-changes",
-    "expert-style",
-    "compare",
-    "problems",
-]
 TITLES = [
     "Overview",
     "Routes",
@@ -79,7 +67,7 @@ def seen(report):
 
 def test_sections_render_in_order_with_headings(seen):
     sections = seen.checks["sections"]
-    assert [s["id"] for s in sections] == SECTIONS
+    assert [s["id"] for s in sections] == COMPARE_SECTIONS
     assert [s["title"] for s in sections] == TITLES
     assert all(s["height"] > 150 for s in sections)
     assert seen.checks["title"] == "datacur report: raw.parquet"
@@ -148,7 +136,7 @@ def test_clicking_a_header_sorts_the_table(report):
 def test_the_page_reads_with_scripts_disabled(report, tmp_path):
     """JavaScript off: every section, image and table row is there; headers stay plain text."""
     off = inspect_page(report, tmp_path / "noscript.png", scripts=False)
-    assert [s["id"] for s in off.checks["sections"]] == SECTIONS
+    assert [s["id"] for s in off.checks["sections"]] == COMPARE_SECTIONS
     assert off.checks["sort_buttons"] == 0
     assert all(image["error"] is None and image["width"] > 100 for image in off.checks["images"])
     assert off.checks["overflowing"] == [] and off.checks["width"] <= 1280
