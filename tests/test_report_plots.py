@@ -75,3 +75,12 @@ def test_the_papers_weights_do_not_cover_the_value_labels(scale):
     for label in labels:
         for paper in papers:
             assert not label.overlaps(paper), (label, paper)
+
+
+def test_the_same_plot_renders_to_the_same_bytes():
+    # matplotlib salts its SVG element ids with a random value per process unless told otherwise;
+    # the report's images (and so two reports of one manifest) must not differ by that.
+    values = np.random.default_rng(0).normal(size=500)
+    first, second = (plots.histogram(values, "x", "frames") for _ in range(2))
+    assert first == second
+    assert b"clipPath" in first  # the ids the salt reaches are there

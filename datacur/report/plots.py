@@ -14,7 +14,7 @@ from typing import cast
 import numpy as np
 import numpy.typing as npt
 import polars as pl
-from matplotlib import colormaps
+from matplotlib import colormaps, rc_context
 from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap, LogNorm, to_rgb
 from matplotlib.figure import Figure
@@ -83,9 +83,11 @@ def _style(ax: Axes) -> None:
 
 
 def render(figure: Figure) -> bytes:
-    """The figure as standalone SVG bytes."""
+    """The figure as standalone SVG bytes, the same for the same figure: no date, and the element
+    ids (clip paths, glyphs) hashed with a fixed salt instead of matplotlib's random one per run."""
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="svg", metadata={"Date": None}, facecolor="white")
+    with rc_context({"svg.hashsalt": "datacur"}):
+        figure.savefig(buffer, format="svg", metadata={"Date": None}, facecolor="white")
     return buffer.getvalue()
 
 
