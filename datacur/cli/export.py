@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from datacur import pandas_probe
 from datacur.cli.options import output_option
 from datacur.packs.writing import FORMATS, export_packs
 
@@ -25,4 +26,5 @@ def export_command(manifest: Path, fmt: str, output: Path | None) -> None:
     """Pack MANIFEST's label columns into one HDF5 file per route (docs/hdf5.md)."""
     if output is None:
         raise click.UsageError("give the output folder with -o/--output")
+    pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
     click.echo(export_packs(manifest, output, fmt).format())

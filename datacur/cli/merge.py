@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from datacur import pandas_probe
 from datacur.cli.options import output_option
 
 
@@ -25,6 +26,7 @@ def merge_command(shards: tuple[Path, ...], output: Path | None, allow_missing: 
     index of the whole dataset writes."""
     from datacur.merging import merge_manifests
 
+    pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
     summary = merge_manifests(list(shards), output, allow_missing=allow_missing)
     if not quiet:
         click.echo(summary.format())
