@@ -60,6 +60,11 @@ def test_pdm_lite_round_trip_is_identical_column_by_column(manifests, tmp_path):
         assert same(original[column], indexed[column]), column
     assert indexed["route"].to_list() == original["route"].to_list()
     assert indexed["route_status"].to_list() == original["route_status"].to_list()  # from the route info
+    # the packs' routes table counts the invalid frames (by kind) as the index of the raw folders did
+    counts = ("invalid_frames", "error_kinds")
+    routes = {r["route"]: [r[k] for k in counts] for r in read_metadata(manifests["RAW"])["routes"]}
+    back = {r["route"]: [r[k] for k in counts] for r in read_metadata(tmp_path / "back.parquet")["routes"]}
+    assert back == {route: routes[route] for route in back} and sum(c[0] for c in back.values()) > 0
 
 
 def test_roach_round_trip_is_identical_column_by_column(tmp_path):
