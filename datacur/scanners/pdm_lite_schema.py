@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import pyarrow as pa
 
 from datacur.schema import INFRACTION_KINDS, POINT, base_fields
@@ -102,8 +104,10 @@ ROUTE_FIELDS = [
 ]
 
 
+@cache
 def pdm_lite_schema() -> pa.Schema:
-    """Arrow schema of a PDM-Lite manifest, in column order."""
+    """Arrow schema of a PDM-Lite manifest, in column order (built once: a schema is immutable, and
+    the scanner asks for it for every route)."""
     fields = base_fields()
     fields += ROUTE_FIELDS
     fields += [pa.field("x", pa.float64()), pa.field("y", pa.float64())]  # pos_global
