@@ -186,6 +186,12 @@ def bench_index(frames: int, repeat: int, baseline: bool) -> None:
     output = OUT / "datacur.parquet"
     base_runs = (repeat if frames <= BASELINE_REPEAT_FRAMES else 1) if baseline else 0
     floors, ours, base_times = [], [], []
+    # One untimed run of each first: the index also lists every sensor folder, stats some of their
+    # files and reads the boxes files, which `warm` leaves alone (after other disk work, a first 500k
+    # index run measured 28.2 s against 17.5 s warm).
+    measure([sys.executable, YARDSTICKS, "read-floor", root])
+    output.unlink(missing_ok=True)
+    measure([sys.executable, "-m", "datacur", "index", root, "-o", output, "-q"])
     for run in range(repeat):  # interleaved, so drifting machine load hits all alike
         floors.append(measure([sys.executable, YARDSTICKS, "read-floor", root]))
         output.unlink(missing_ok=True)  # no incremental reuse between repeats
