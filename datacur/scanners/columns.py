@@ -15,21 +15,25 @@ from datacur.schema import POINTS
 _chain = itertools.chain.from_iterable
 
 
+#: What Arrow raises for a Python value that does not fit a type.
+_UNFIT = (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError)
+
+
 def _to_array(values: Sequence[object] | pa.Array, arrow_type: pa.DataType) -> pa.Array:
     """An Arrow array of `values`; a value that does not fit the type becomes null instead of failing."""
     if isinstance(values, pa.Array):
         return values
     try:
         return pa.array(values, type=arrow_type)
-    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
-        return pa.array([_scalar_or_none(v, arrow_type) for v in values], type=arrow_type)
+    except _UNFIT:
+        return pa.array([v if _scalar(v, arrow_type) is not None else None for v in values], type=arrow_type)
 
 
-def _scalar_or_none(value: object, arrow_type: pa.DataType) -> object:
+def _scalar(value: object, arrow_type: pa.DataType) -> pa.Scalar | None:
+    """`value` as an Arrow scalar of `arrow_type`, None if it does not fit."""
     try:
-        pa.scalar(value, type=arrow_type)
-        return value
-    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
+        return pa.scalar(value, type=arrow_type)
+    except _UNFIT:
         return None
 
 
@@ -67,13 +71,8 @@ def build_table(
 def _repeat(value: object, arrow_type: pa.DataType, count: int) -> pa.Array:
     """`value` `count` times (a route-level constant), null if it does not fit the type: as
     `_to_array([value] * count)`, 2-3x cheaper (measured on 200 rows)."""
-    if value is None:
-        return pa.nulls(count, type=arrow_type)
-    try:
-        scalar = pa.scalar(value, type=arrow_type)
-    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
-        return pa.nulls(count, type=arrow_type)
-    return pa.repeat(scalar, count)
+    scalar = _scalar(value, arrow_type) if value is not None else None
+    return pa.nulls(count, type=arrow_type) if scalar is None else pa.repeat(scalar, count)
 
 
 def points_array(routes: Sequence[Sequence[Sequence[float]] | None], validated: bool = False) -> pa.Array:
