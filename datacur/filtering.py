@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, NamedTuple, overload
+from typing import Any, Literal, NamedTuple, overload
 
 import numpy as np
 import polars as pl
@@ -24,12 +23,12 @@ import pyarrow.parquet as pq
 from datacur.errors import PluginError
 from datacur.filters.base import Filter, FilterResult
 from datacur.manifest import (
-    ManifestWriter,
     check_replaceable,
     lineage_step,
     no_rows,
     read_metadata,
     require_columns,
+    sink_manifest,
     to_arrow,
     with_lineage,
 )
@@ -43,8 +42,6 @@ PASSED = "passed"
 OUTPUT_COLUMNS = ("kept", "keep_reason", "drop_reason", "drop_rule")
 #: Always given to filters, whatever they declare.
 KEY_COLUMNS = ("route", "frame")
-#: Rows per batch when a manifest file is streamed through the decisions.
-STREAM_BATCH_ROWS = 65_536
 
 
 #: The paper's recipe (the `paper` preset), in order. Each filter's parameter defaults are the paper's numbers.
@@ -470,30 +467,31 @@ def filter_manifest_file(
     with a `filter` lineage step appended to the input's metadata. Nothing is written on error.
     Returns a FilterRun: (path written, report); `.format()` is what `datacur filter` prints.
 
-    Only the columns the filters read are loaded to decide (and kept for the output, not read
-    again); the other columns are then streamed through in batches, so memory holds those columns,
-    the decisions and about two batches, not the whole manifest (1M rows: 1.3 GB peak instead of
-    3.2 GB; docs/performance.md).
+    Only the columns the filters read are loaded to decide; the output is then one streaming
+    polars query (the input scanned again, joined with the decisions by row, written by
+    sink_manifest), so memory holds those columns and the decisions, not the whole manifest (1M
+    rows: 0.9 GB peak instead of 3.2 GB; docs/performance.md).
     """
     steps = build_chain(filters)
     target = Path(output) if output is not None else default_output(path)
     check_replaceable(target)  # before the work; the write creates missing folders
+    path = Path(path)
     metadata = read_metadata(path)
-    source = pq.ParquetFile(path)
-    names = source.schema_arrow.names
-    # The columns the filters read are read once: for the decisions, and as the output's columns.
-    viewed = source.read(columns=view_columns(steps, names))
-    frame = pl.DataFrame(viewed)
+    source = pq.read_schema(path)
+    names = source.names
+    frame = pl.read_parquet(path, columns=view_columns(steps, names))
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
     written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)
-    decisions = to_arrow(decided.select(OUTPUT_COLUMNS if keep_all else ("kept", "keep_reason")))
+    row = "_row" + "_" * max((len(name) for name in names), default=0)  # a name no input column has
+    decisions = decided.select(written if keep_all else ("kept", *written)).with_row_index(row)
     del decided
+    if not keep_all:
+        decisions = decisions.filter(pl.col("kept")).drop("kept")
     inputs = [name for name in names if name not in OUTPUT_COLUMNS]
     schema = pa.schema(
-        [source.schema_arrow.field(name).remove_metadata() for name in inputs]
-        + [decisions.schema.field(name) for name in written]
+        [source.field(name) for name in inputs] + list(to_arrow(decisions.head(0).drop(row)).schema)
     )
     parameters = {
         "input": str(path),
@@ -506,29 +504,11 @@ def filter_manifest_file(
     summary = {k: v for k, v in report.to_dict().items() if k not in ("rows_in", "rows_out")}
     rows_out = report.rows_in if keep_all else report.rows_out
     step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)
-    with ManifestWriter(target, schema) as writer, ThreadPoolExecutor(1) as behind:
-        # The Parquet encoding (GIL released) runs in a thread while the next batch is read and
-        # filtered: at most one batch is in flight, so memory stays at about two batches.
-        writing: Future[None] | None = None
-        offset = 0
-        rest = [name for name in inputs if name not in viewed.column_names]
-        for batch in source.iter_batches(batch_size=STREAM_BATCH_ROWS, columns=rest):
-            part = decisions.slice(offset, batch.num_rows)
-            columns = {name: pa.chunked_array([batch.column(name)]) for name in rest}
-            columns |= {
-                name: viewed.column(name).slice(offset, batch.num_rows) for name in viewed.column_names
-            }
-            offset += batch.num_rows
-            table = pa.Table.from_arrays([columns[name] for name in inputs], names=inputs)
-            for name in written:
-                table = table.append_column(schema.field(name), part.column(name))
-            table = table if keep_all else table.filter(part.column("kept"))
-            if writing is not None:
-                writing.result()  # raises the writer's error, if any
-            writing = behind.submit(writer.write, table)
-        if writing is not None:
-            writing.result()
-        writer.metadata = with_lineage(metadata, step)
+    rows = pl.scan_parquet(path).select(inputs).with_row_index(row)
+    # every row with its decisions (keep_all), or the kept rows, in the input's order
+    how: Literal["left", "inner"] = "left" if keep_all else "inner"
+    query = rows.join(decisions.lazy(), on=row, how=how, maintain_order="left").drop(row)
+    sink_manifest(query, target, schema, with_lineage(metadata, step))
     return FilterRun(target, report)
 
 

@@ -433,7 +433,10 @@ def run_tasks(
             )
             try:
                 results = executor.map(task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
-            except OSError as error:  # a worker died while the next was being started (its pipes closed)
+            except (OSError, ValueError) as error:
+                # a worker died while the next was being started: the executor closed its pipes
+                # (OSError "handle is closed", or ValueError "bad value(s) in fds_to_keep" from the
+                # spawn, given a closed descriptor)
                 raise BrokenProcessPool(str(error)) from error
         yield from results
         finished = True

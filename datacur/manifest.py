@@ -34,6 +34,9 @@ SUPPORTED_SCHEMA_VERSIONS = frozenset({1, 2})
 #: The [x, y] point of schema version 1, which `upgrade_schema` turns into POINT.
 POINT_V1 = pa.list_(pa.float64(), 2)
 
+#: Rows per Parquet row group of every manifest writer.
+ROW_GROUP_ROWS = 20_000
+
 #: Columns every manifest has, whatever the scanner (contract.md).
 REQUIRED_COLUMNS = (
     "route",
@@ -288,7 +291,9 @@ class ManifestWriter:
     (1M rows, bench/layout.py; docs/manifest.md, "Schema versions").
     """
 
-    def __init__(self, path: str | os.PathLike[str], schema: pa.Schema, row_group_size: int = 20_000) -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], schema: pa.Schema, row_group_size: int = ROW_GROUP_ROWS
+    ) -> None:
         self.path = Path(path)
         self.schema = upgrade_schema(schema.remove_metadata())
         self.row_group_size = row_group_size
@@ -361,4 +366,37 @@ def write_manifest(
     with ManifestWriter(path, table.schema) as writer:
         writer.write(table)
         writer.metadata = metadata
+    return Path(path)
+
+
+def sink_manifest(
+    query: pl.LazyFrame, path: str | os.PathLike[str], schema: pa.Schema, metadata: dict[str, Any]
+) -> Path:
+    """Stream the rows of the polars `query` into a manifest at `path` atomically, as ManifestWriter
+    would write them (the same Arrow schema, upgraded, with the contract's plain types, and the
+    same metadata); returns the path. `schema`: the Arrow schema of the rows, in column order.
+
+    polars' streaming Parquet sink encodes the columns on every core (pyarrow's writer encodes one
+    column at a time): 306k filtered rows are written in 0.41 s instead of 0.92 s (docs/performance.md).
+    Its own stored Arrow schema (large_string, large_list) is replaced by ours, so pyarrow readers
+    get the same types from every datacur command.
+    """
+    import polars as pl
+
+    check_replaceable(Path(path))
+    schema = upgrade_schema(pa.schema([f.with_type(_plain_type(f.type)) for f in schema.remove_metadata()]))
+    dtypes = pl.from_arrow(schema.empty_table()).schema  # type: ignore[union-attr]
+    encoded = _encode_metadata(upgrade_metadata(metadata))
+    stored = base64.b64encode(schema.with_metadata({METADATA_KEY: encoded}).serialize().to_pybytes())
+    keys = {"ARROW:schema": stored.decode(), METADATA_KEY.decode(): encoded.decode()}
+    with atomic_path(path) as tmp:
+        try:
+            query.select(schema.names).cast(dtypes).sink_parquet(
+                tmp, compression="zstd", row_group_size=ROW_GROUP_ROWS, metadata=keys
+            )
+        except pl.exceptions.ComputeError as error:  # polars reports a failed write as a ComputeError
+            message = str(error)
+            if "IO error: " not in message:
+                raise
+            raise OSError(message.split("IO error: ", 1)[1]) from None  # atomic_path: OutputError
     return Path(path)

@@ -421,32 +421,41 @@ def test_a_filter_reading_a_column_it_does_not_declare_is_a_plugin_error():
 # --- from a file, streamed -----------------------------------------------------------------------
 
 
-def test_a_write_that_fails_mid_stream_leaves_the_old_output(tmp_path, monkeypatch):
+@pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
+def test_a_write_that_fails_mid_stream_leaves_the_old_output(tmp_path):
+    """A real failed write: `datacur filter` in a process that may not write files over 64 kB
+    (RLIMIT_FSIZE, SIGXFSZ ignored: the write fails with EFBIG, as on a full disk)."""
+    import resource
+    import signal
+    import subprocess
+
     from factories import synthetic, write
 
     from datacur import filtering
-    from datacur.errors import OutputError
-    from datacur.manifest import ManifestWriter
 
-    path = write(synthetic(routes=6, frames=40, seed=3), tmp_path / "raw.parquet")
+    path = write(synthetic(routes=6, frames=400, seed=3), tmp_path / "raw.parquet")
     out = tmp_path / "out.parquet"
-    filtering.filter_manifest_file(path, out)
+    small = write(synthetic(routes=1, frames=20, seed=3), tmp_path / "small.parquet")
+    filtering.filter_manifest_file(small, out)  # an old output, smaller than the limit
     before = out.read_bytes()
-    monkeypatch.setattr(filtering, "STREAM_BATCH_ROWS", 7)
-    writes = []
-    real_write = ManifestWriter.write
+    limit = 64 * 1024
+    assert path.stat().st_size > limit > len(before)
 
-    def failing_write(self, table):  # the third batch's write fails (in the write-behind thread)
-        writes.append(table.num_rows)
-        if len(writes) == 3:
-            raise OSError(28, "No space left on device")
-        real_write(self, table)
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    monkeypatch.setattr(ManifestWriter, "write", failing_write)
-    with pytest.raises(OutputError, match="cannot write .*out.parquet: No space left on device"):
-        filtering.filter_manifest_file(path, out, keep_all=True)
-    assert len(writes) == 3 and out.read_bytes() == before  # no later batch written, old output kept
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.parquet", "raw.parquet"]  # no temp file
+    run = subprocess.run(
+        [sys.executable, "-m", "datacur", "filter", str(path), "-o", str(out), "--keep-all"],
+        capture_output=True,
+        text=True,
+        preexec_fn=small_files,
+    )
+    assert run.returncode == 1, run.stderr
+    assert run.stderr.startswith(f"error: cannot write {out}: File too large"), run.stderr
+    assert "Traceback" not in run.stderr
+    assert out.read_bytes() == before  # the old output kept
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.parquet", "raw.parquet", "small.parquet"]
 
 
 @pytest.mark.parametrize("keep_all", [False, True])
@@ -462,7 +471,6 @@ def test_a_file_is_streamed_in_batches_to_the_same_result_as_in_memory(
     from datacur.manifest import read_manifest
 
     path = write(synthetic(routes=6, frames=40, seed=3), tmp_path / "raw.parquet")
-    monkeypatch.setattr(filtering, "STREAM_BATCH_ROWS", 7)  # many batches, not aligned with routes
     out, report = filtering.filter_manifest_file(
         path, tmp_path / "out.parquet", chain, seed=4, keep_all=keep_all
     )

@@ -392,9 +392,13 @@ def _children():
     return frozenset(child.pid for child in multiprocessing.active_children())
 
 
-def test_a_worker_dying_while_the_next_one_starts_is_the_same_clean_error(tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    "error", [OSError("handle is closed"), ValueError("bad value(s) in fds_to_keep")], ids=["os", "value"]
+)
+def test_a_worker_dying_while_the_next_one_starts_is_the_same_clean_error(tmp_path, monkeypatch, error):
     # The race the killed-worker test below hits now and then: the executor's pipes are closed
-    # (a worker died) while it still starts the next worker for a submitted task: OSError.
+    # (a worker died) while it still starts the next worker for a submitted task: OSError, or
+    # ValueError from the spawn given the closed descriptor (both seen in the full suite).
     from concurrent.futures import ProcessPoolExecutor
 
     from datacur.synth import synthesize
@@ -403,7 +407,7 @@ def test_a_worker_dying_while_the_next_one_starts_is_the_same_clean_error(tmp_pa
     out = tmp_path / "out" / "m.parquet"
 
     def map_on_closed_pipes(self, *args, **kwargs):
-        raise OSError("handle is closed")
+        raise error
 
     monkeypatch.setattr(ProcessPoolExecutor, "map", map_on_closed_pipes)
     with pytest.raises(ScanError, match="a worker process died"):
