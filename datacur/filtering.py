@@ -20,7 +20,7 @@ import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from datacur.errors import PluginError
+from datacur.errors import ManifestError, PluginError
 from datacur.filters.base import Filter, FilterResult
 from datacur.manifest import (
     check_replaceable,
@@ -479,7 +479,10 @@ def filter_manifest_file(
     metadata = read_metadata(path)
     source = pq.read_schema(path)
     names = source.names
-    frame = pl.read_parquet(path, columns=view_columns(steps, names))
+    try:
+        frame = pl.read_parquet(path, columns=view_columns(steps, names))
+    except pl.exceptions.ComputeError as error:
+        raise damaged(path, error) from None
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
@@ -508,8 +511,20 @@ def filter_manifest_file(
     # every row with its decisions (keep_all), or the kept rows, in the input's order
     how: Literal["left", "inner"] = "left" if keep_all else "inner"
     query = rows.join(decisions.lazy(), on=row, how=how, maintain_order="left").drop(row)
-    sink_manifest(query, target, schema, with_lineage(metadata, step))
+    try:
+        sink_manifest(query, target, schema, with_lineage(metadata, step))
+    except pl.exceptions.ComputeError as error:  # a write error is an OutputError by now
+        raise damaged(path, error) from None
     return FilterRun(target, report)
+
+
+def damaged(path: Path, error: Exception) -> ManifestError:
+    """The error for a manifest whose footer reads but whose rows do not (polars' decoding error)."""
+    reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+    return ManifestError(
+        f"{path}: the manifest's rows cannot be read ({reason}); the file is damaged: "
+        "re-create it (datacur index, or the command that wrote it)"
+    )
 
 
 class FilterRun(NamedTuple):

@@ -163,6 +163,18 @@ def write(frame: pl.DataFrame, path: Path) -> Path:
     return write_manifest(frame, path, metadata)
 
 
+def damage(path: Path, target: Path) -> Path:
+    """A copy of the Parquet file `path` at `target` with the middle half of its data pages
+    scrambled and its footer intact: the schema and metadata read, the rows do not."""
+    data = bytearray(path.read_bytes())
+    footer = int.from_bytes(data[-8:-4], "little")
+    start, stop = 4, len(data) - 8 - footer
+    for i in range(start + (stop - start) // 4, start + 3 * (stop - start) // 4):
+        data[i] ^= 0x5A
+    target.write_bytes(bytes(data))
+    return target
+
+
 # --- PDM-Lite route folders -----------------------------------------------------------------------
 
 SAMPLE = Path(__file__).resolve().parent / "data" / "pdm-lite" / "measurements_real_frame.json"

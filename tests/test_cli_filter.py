@@ -4,7 +4,7 @@ import polars as pl
 import pytest
 from click.testing import CliRunner
 from conftest import check_manifest
-from factories import manifest, route_rows, synthetic, write
+from factories import damage, manifest, route_rows, synthetic, write
 
 from datacur.cli import cli
 from datacur.cli.filter import filter_command
@@ -377,3 +377,15 @@ def test_filter_weights_and_report_word_an_empty_manifest_alike(raw, tmp_path):
         "weights": f"error: {empty}: the manifest has no rows; there is nothing to weight\n",
         "report": f"error: {empty}: the manifest has no rows; there is nothing to report\n",
     }
+
+
+@pytest.mark.parametrize("keep_all", [False, True])
+def test_a_damaged_manifest_exits_1_naming_it_and_writes_nothing(raw, tmp_path, keep_all):
+    bad = damage(raw, tmp_path / "bad.parquet")
+    read_metadata(bad)  # the footer still reads: the damage shows in the rows only
+    out = tmp_path / "out.parquet"
+    result = run(bad, "-o", out, *(["--keep-all"] if keep_all else []))
+    assert result.exit_code == 1, result.output
+    assert result.output.startswith(f"error: {bad}: the manifest's rows cannot be read (parquet: ")
+    assert result.output.count("\n") == 1 and "the file is damaged" in result.output
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.parquet", "raw.parquet"]

@@ -151,3 +151,16 @@ def test_progress_line_is_silent_off_a_terminal(capsys):
     line("routes")
     line.close()
     assert capsys.readouterr().err == ""
+
+
+def test_a_damaged_manifest_exits_1_with_one_line(manifests, tmp_path):
+    from factories import damage
+
+    raw, _ = manifests
+    bad = damage(raw, tmp_path / "bad.parquet")
+    out = tmp_path / "report.html"
+    result = run(str(bad), "-o", str(out))
+    assert result.exit_code == 1, result.output
+    assert result.output.startswith("error: a Parquet file cannot be read (parquet: ")
+    assert result.output.count("\n") == 1 and "it is damaged" in result.output
+    assert not out.exists()

@@ -51,9 +51,24 @@ class _Group(click.Group):
         except DatacurError as error:
             click.echo(f"error: {error}", err=True)
             ctx.exit(1)
+        except Exception as error:
+            if not _is_damaged_parquet(error):
+                raise
+            click.echo(
+                f"error: a Parquet file cannot be read ({str(error).splitlines()[0]}); it is damaged: "
+                "re-create it (datacur index, or the command that wrote it)",
+                err=True,
+            )
+            ctx.exit(1)
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)
             ctx.exit(130)
+
+
+def _is_damaged_parquet(error: Exception) -> bool:
+    """polars' error for Parquet data it cannot decode (a damaged page), which reading the footer
+    did not catch; polars is not imported for it (`datacur index` runs without polars)."""
+    return type(error).__module__.startswith("polars") and str(error).startswith("parquet: ")
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
