@@ -42,3 +42,15 @@ def test_export_errors(tmp_path_factory, tmp_path):
     (tmp_path / "m.parquet").write_bytes(b"not parquet")
     result = run("export", tmp_path / "m.parquet", "-o", tmp_path / "q")
     assert result.exit_code == 1 and "not a Parquet file" in result.output
+
+
+def test_a_damaged_manifest_exits_1_with_one_line(tmp_path_factory, tmp_path):
+    """export reads with pyarrow, whose error for a damaged page is an OSError without an errno."""
+    from factories import damage
+
+    manifests = docs_manifests(tmp_path_factory, "cli-export-damaged")
+    bad = damage(manifests["RAW"], tmp_path / "bad.parquet")
+    result = run("export", bad, "-o", tmp_path / "packs")
+    assert result.exit_code == 1, result.output
+    assert result.output.startswith("error: a Parquet file cannot be read (")
+    assert result.output.count("\n") == 1 and "it is damaged" in result.output

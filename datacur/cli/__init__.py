@@ -7,6 +7,7 @@ re-imports this module) does not pay for matplotlib or the other commands' libra
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import Any
 
 import click
@@ -66,9 +67,18 @@ class _Group(click.Group):
 
 
 def _is_damaged_parquet(error: Exception) -> bool:
-    """polars' error for Parquet data it cannot decode (a damaged page), which reading the footer
-    did not catch; polars is not imported for it (`datacur index` runs without polars)."""
-    return type(error).__module__.startswith("polars") and str(error).startswith("parquet: ")
+    """An error for Parquet data that cannot be decoded (a damaged page), which reading the footer
+    did not catch: polars' "parquet: ..." errors, and the OSError without an errno that pyarrow
+    raises from its own code ("ZSTD decompression failed: ..."). Neither library is imported for
+    it (`datacur index` runs without polars)."""
+    if type(error).__module__.startswith("polars"):
+        return str(error).startswith("parquet: ")
+    if type(error) is not OSError or error.errno is not None or error.__traceback__ is None:
+        return False
+    innermost = error.__traceback__
+    while innermost.tb_next is not None:
+        innermost = innermost.tb_next
+    return "pyarrow" in Path(innermost.tb_frame.f_code.co_filename).parts
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
