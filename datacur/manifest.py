@@ -361,7 +361,10 @@ class ManifestWriter:
 def write_manifest(
     frame: pl.DataFrame | pa.Table, path: str | os.PathLike[str], metadata: dict[str, Any]
 ) -> Path:
-    """Write `frame` with `metadata` to `path` atomically; returns the path."""
+    """Write `frame` with `metadata` to `path` atomically; returns the path. A polars frame is
+    written by sink_manifest (every core encoding), an Arrow table by ManifestWriter."""
+    if not isinstance(frame, pa.Table):
+        return sink_manifest(frame.lazy(), path, to_arrow(frame.head(0)).schema, metadata)
     table = to_arrow(frame)
     with ManifestWriter(path, table.schema) as writer:
         writer.write(table)
