@@ -98,7 +98,14 @@ def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_pat
         time.sleep(0.01)  # the temporary output appears just before the workers start
     time.sleep(delay)
     os.killpg(process.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
-    _, stderr = process.communicate(timeout=60)
+    try:
+        _, stderr = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:  # stuck: every thread's stack (SIGUSR1), for the failure
+        os.killpg(process.pid, signal.SIGUSR1)
+        time.sleep(2)
+        os.killpg(process.pid, signal.SIGKILL)
+        _, stderr = process.communicate()
+        pytest.fail(f"datacur index did not stop within 60 s of Ctrl-C; its stacks:\n{stderr.decode()}")
     assert process.returncode == 130, stderr
     assert stderr.decode() == "interrupted\n"  # no worker tracebacks
     assert list(out_dir.iterdir()) == []
@@ -183,3 +190,25 @@ def test_a_killed_worker_exits_1_with_one_line(tmp_path):
     assert result.exit_code == 1 and result.output.count("\n") == 1
     assert result.output.startswith("error: a worker process died before finishing its routes")
     assert list(tmp_path.glob("*.parquet")) == [] and list(tmp_path.glob(".*")) == []
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "SIGUSR1"), reason="SIGUSR1 is POSIX")
+def test_sigusr1_prints_every_threads_stack_and_the_run_goes_on(make_dataset, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = make_dataset(routes=40, seed=2, frames=(300, 300), sensors=())
+    out = tmp_path / "m.parquet"
+    command = [sys.executable, "-m", "datacur", "index", str(root), "-o", str(out), "--workers", "1"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 30
+    while not list(tmp_path.glob(".m.parquet.*")) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)  # the temporary output appears once the routes are being read
+    os.kill(process.pid, signal.SIGUSR1)
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0, stderr
+    assert "Current thread" in stderr.decode() and "index_dataset" in stderr.decode()
+    assert "indexed 40 routes" in stdout.decode() and out.is_file()

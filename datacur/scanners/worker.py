@@ -3,6 +3,7 @@ spawned workers start fast."""
 
 from __future__ import annotations
 
+import faulthandler
 import gc
 import signal
 from pathlib import Path
@@ -56,6 +57,8 @@ def init_worker(builtin_scanner: bool = False) -> None:
     scanner, which may hand pandas objects to `pa.array`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "SIGUSR1"):  # as in the main process (datacur.cli.dump_stacks_on_sigusr1)
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     if builtin_scanner:
         skip_pyarrow_pandas_probe()
 
