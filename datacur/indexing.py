@@ -311,7 +311,7 @@ def index_dataset(
                 else:
                     _, rows, info = next(results)
                     if rows is not None:
-                        writer.write(from_ipc(rows))
+                        writer.write(from_ipc(rows, schema))
                     counts.routes_read += 1
                 route_infos.append(info)
                 _count(counts, info)

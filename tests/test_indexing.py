@@ -439,3 +439,25 @@ def test_a_killed_worker_fails_the_run_and_leaves_the_old_manifest(tmp_path):
     assert out.read_bytes() == before
     assert sorted(p.name for p in out.parent.iterdir()) == ["m.parquet"]  # no partial output
     assert _children() <= existing  # the other worker was stopped too
+
+
+def test_a_route_table_travels_as_a_bare_batch_when_it_has_the_declared_schema():
+    import pyarrow as pa
+
+    from datacur.scanners.worker import BATCH, STREAM, from_ipc, to_ipc
+
+    schema = pa.schema([("route", pa.string()), ("frame", pa.int32()), ("speed", pa.float64())])
+    table = pa.table({"route": ["a", "a"], "frame": [0, 1], "speed": [1.5, None]}, schema=schema)
+    chunked = pa.concat_tables([table.slice(0, 1), table.slice(1, 1)])  # two chunks: one batch sent
+    for rows in (table, chunked):
+        data = to_ipc(rows, schema)
+        assert data[:1] == BATCH and from_ipc(data, schema).equals(table)
+    with pytest.raises(ValueError, match="needs the schema"):
+        from_ipc(to_ipc(table, schema))
+    other = table.append_column("extra", pa.array([1, 2]))  # a scanner's own columns: a stream
+    empty = table.slice(0, 0)
+    coded = pa.schema([("route", pa.dictionary(pa.int8(), pa.string()))])
+    dictionary = pa.table({"route": pa.array(["a", "b"]).dictionary_encode()}, schema=coded)
+    for rows, declared in ((other, schema), (empty, schema), (dictionary, coded), (table, None)):
+        data = to_ipc(rows, declared)
+        assert data[:1] == STREAM and from_ipc(data, declared).equals(rows)

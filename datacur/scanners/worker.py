@@ -45,7 +45,7 @@ def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | 
         return "failed", None, info
     finally:
         gc.enable()
-    return "scanned", to_ipc(scan.table), scan.info
+    return "scanned", to_ipc(scan.table, scanner.schema()), scan.info
 
 
 def init_worker(builtin_scanner: bool = False) -> None:
@@ -63,13 +63,36 @@ def init_worker(builtin_scanner: bool = False) -> None:
         skip_pyarrow_pandas_probe()
 
 
-def to_ipc(table: pa.Table) -> bytes:
+#: The first byte of a route's message: a bare IPC record batch of the scanner's declared schema,
+#: or an IPC stream that carries its own schema.
+BATCH, STREAM = b"B", b"S"
+
+
+def to_ipc(table: pa.Table, schema: pa.Schema | None = None) -> bytes:
+    """A route's table as bytes for the main process, which reads them with from_ipc(data, schema).
+
+    A table of `schema` (the scanner's declared schema, which the main process knows too) goes as
+    one bare record batch: for a 19-frame route, 21 + 24 us to write and read against 54 + 82 us
+    for an IPC stream, whose schema message (68 fields) is most of the work. Any other table (a
+    third-party scanner's own columns, dictionary columns, no rows) goes as a stream.
+    """
+    if schema is not None and table.num_rows and table.schema.equals(schema, check_metadata=False):
+        batches = table.combine_chunks().to_batches()
+        if len(batches) == 1 and not any(pa.types.is_dictionary(field.type) for field in schema):
+            message: bytes = batches[0].serialize().to_pybytes()
+            return BATCH + message
     sink = pa.BufferOutputStream()
     with pa.ipc.new_stream(sink, table.schema) as writer:
         writer.write_table(table)
-    data: bytes = sink.getvalue().to_pybytes()
+    data: bytes = STREAM + sink.getvalue().to_pybytes()
     return data
 
 
-def from_ipc(data: bytes) -> pa.Table:
-    return pa.ipc.open_stream(data).read_all()
+def from_ipc(data: bytes, schema: pa.Schema | None = None) -> pa.Table:
+    """The table to_ipc(table, schema) made `data` from; `schema` is needed for a bare batch."""
+    body = pa.py_buffer(memoryview(data)[1:])
+    if data[:1] == BATCH:
+        if schema is None:
+            raise ValueError("a bare record batch needs the schema it was written with")
+        return pa.Table.from_batches([pa.ipc.read_record_batch(body, schema)])
+    return pa.ipc.open_stream(body).read_all()
