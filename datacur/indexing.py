@@ -449,7 +449,42 @@ def run_tasks(
     finally:
         if executor is not None:  # also after a Ctrl-C that was held back while the workers started
             if not finished:
-                for process in list((getattr(executor, "_processes", None) or {}).values()):
-                    if process.is_alive():
-                        process.terminate()
+                _stop_workers(executor)
             executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop_workers(executor: ProcessPoolExecutor) -> None:
+    """Stop the executor's worker processes (an error or Ctrl-C before all results are in).
+
+    In this order: the executor is shut down without waiting and its manager thread given a moment
+    to cancel the queued tasks (CPython 3.11's broken-pool handling fails on a task cancelled
+    before, with a traceback); then the workers are terminated and reaped. A worker stopped in
+    the middle of sending a result leaves half a message in the result pipe, and the manager
+    thread would wait for the rest forever, since this process holds the pipe's write end too (a
+    Ctrl-C that never returned): closing that end turns the wait into an EOFError, which the
+    thread takes for a broken pool, and it ends.
+    """
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    manager = getattr(executor, "_executor_manager_thread", None)
+    result_queue = getattr(executor, "_result_queue", None)
+    executor.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + 1.0
+    while getattr(executor, "_cancel_pending_futures", False) and manager is not None and manager.is_alive():
+        if time.monotonic() > deadline:  # the thread is busy receiving a result
+            break
+        time.sleep(0.005)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=10)
+        if process.is_alive():  # workers do not ignore SIGTERM; in case one did
+            process.kill()
+            process.join()
+    writer = getattr(result_queue, "_writer", None)
+    if writer is not None:
+        writer.close()
+    if manager is not None:
+        manager.join()
+    if result_queue is not None:
+        result_queue.close()

@@ -461,3 +461,27 @@ def test_a_route_table_travels_as_a_bare_batch_when_it_has_the_declared_schema()
     for rows, declared in ((other, schema), (empty, schema), (dictionary, coded), (table, None)):
         data = to_ipc(rows, declared)
         assert data[:1] == STREAM and from_ipc(data, declared).equals(rows)
+
+
+def test_stopping_the_pool_while_a_worker_sends_a_result_does_not_hang(tmp_path):
+    """A worker terminated in the middle of sending a result leaves half a message in the result
+    pipe; the executor's manager thread then waited for the rest forever (this process holds the
+    pipe's write end too), and the shutdown with it: a Ctrl-C that never returned (seen in CI)."""
+    import threading
+    import time
+
+    from pool_tasks import quick_or_half_sent
+
+    from datacur.indexing import run_tasks
+
+    marker = tmp_path / "half-sent"
+    results = run_tasks(quick_or_half_sent, [(0, ""), (1, str(marker))], workers=2)
+    assert next(results) == b"done"  # the pool runs
+    deadline = time.monotonic() + 60
+    while not marker.exists() and time.monotonic() < deadline:  # job 1 has sent half a message
+        time.sleep(0.01)
+    assert marker.exists()
+    closing = threading.Thread(target=results.close, daemon=True)  # as on Ctrl-C: stop the workers
+    closing.start()
+    closing.join(timeout=60)
+    assert not closing.is_alive(), "stopping the pool hung"

@@ -1,0 +1,27 @@
+"""Tasks for tests that run datacur.indexing.run_tasks in real worker processes (spawned workers
+import them by name, so they live in a module, not in a test)."""
+
+import struct
+import sys
+import time
+from pathlib import Path
+
+
+def quick_or_half_sent(job: tuple[int, str]) -> bytes:
+    """Job (0, _) returns at once. Job (1, marker) writes the start of a result message into the
+    pool's result pipe (the 4-byte length of a 1 MB message, then 7 bytes of it), creates the file
+    `marker` and waits to be stopped: a worker caught in the middle of sending a large result,
+    deterministically."""
+    number, marker = job
+    if number == 0:
+        return b"done"
+    frame = sys._getframe()
+    while frame.f_code.co_name != "_process_worker":  # concurrent.futures' worker loop
+        assert frame.f_back is not None
+        frame = frame.f_back
+    result_queue = frame.f_locals["result_queue"]
+    with result_queue._wlock:
+        result_queue._writer._send(struct.pack("!i", 1_000_000) + b"partial")
+        Path(marker).touch()
+        time.sleep(600)
+    return b"never"
