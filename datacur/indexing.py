@@ -448,13 +448,15 @@ def run_tasks(
         ) from None
     finally:
         if executor is not None:  # also after a Ctrl-C that was held back while the workers started
-            if not finished:
-                _stop_workers(executor)
-            executor.shutdown(wait=True, cancel_futures=True)
+            if finished:
+                executor.shutdown(wait=True)
+            else:
+                _stop_workers(executor)  # shuts the executor down too
 
 
 def _stop_workers(executor: ProcessPoolExecutor) -> None:
-    """Stop the executor's worker processes (an error or Ctrl-C before all results are in).
+    """Stop the executor's worker processes and shut it down (an error or Ctrl-C before all
+    results are in).
 
     In this order: the executor is shut down without waiting and its manager thread given a moment
     to cancel the queued tasks (CPython 3.11's broken-pool handling fails on a task cancelled

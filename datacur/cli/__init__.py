@@ -13,6 +13,7 @@ from typing import Any
 import click
 
 from datacur._version import __version__
+from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.errors import DatacurError
 
 #: command name -> (module, function) of its click command.
@@ -90,16 +91,6 @@ def cli() -> None:
 def main() -> None:
     dump_stacks_on_sigusr1()
     cli(prog_name="datacur")
-
-
-def dump_stacks_on_sigusr1() -> None:
-    """`kill -USR1 PID` prints the stack of every thread of that datacur process to its stderr and
-    lets it run on: what a run that looks stuck is doing (the main process and its scan workers)."""
-    import faulthandler
-    import signal
-
-    if hasattr(signal, "SIGUSR1"):
-        faulthandler.register(signal.SIGUSR1, all_threads=True)
 
 
 if __name__ == "__main__":

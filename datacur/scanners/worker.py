@@ -3,7 +3,6 @@ spawned workers start fast."""
 
 from __future__ import annotations
 
-import faulthandler
 import gc
 import signal
 from pathlib import Path
@@ -11,6 +10,7 @@ from typing import Any
 
 import pyarrow as pa
 
+from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.pandas_probe import skip_pyarrow_pandas_probe
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text, undecodable_names
@@ -57,8 +57,7 @@ def init_worker(builtin_scanner: bool = False) -> None:
     scanner, which may hand pandas objects to `pa.array`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if hasattr(signal, "SIGUSR1"):  # as in the main process (datacur.cli.dump_stacks_on_sigusr1)
-        faulthandler.register(signal.SIGUSR1, all_threads=True)
+    dump_stacks_on_sigusr1()  # as in the main process
     if builtin_scanner:
         skip_pyarrow_pandas_probe()
 
