@@ -470,7 +470,7 @@ def filter_manifest_file(
     Only the columns the filters read are loaded to decide; the output is then one streaming
     polars query (the input scanned again, joined with the decisions by row, written by
     sink_manifest), so memory holds those columns and the decisions, not the whole manifest (1M
-    rows: 0.9 GB peak instead of 3.2 GB; docs/performance.md).
+    rows: 0.8 GB peak instead of 3.2 GB; docs/performance.md).
     """
     steps = build_chain(filters)
     target = Path(output) if output is not None else default_output(path)
