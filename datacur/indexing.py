@@ -15,12 +15,13 @@ import os
 import signal
 import time
 from collections.abc import Callable, Generator, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
+from multiprocessing import connection
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -39,11 +40,8 @@ from datacur.plugins import SCANNERS, load_plugin, plugin_names
 from datacur.route_rows import RouteRows
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text
-from datacur.scanners.worker import from_ipc, init_worker, scan_task
+from datacur.scanners.worker import Job, Result, from_ipc, init_worker, run_chunk, scan_task
 from datacur.sharding import Shard
-
-Job = TypeVar("Job")
-Result = TypeVar("Result")
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -416,7 +414,8 @@ def run_tasks(
     the tasks run only datacur's own code, so the workers skip pyarrow's pandas probe.
 
     A worker that dies (killed, out of memory) is a ScanError, not a hang: the executor notices a
-    worker process gone, where multiprocessing.Pool would quietly replace it and wait forever.
+    worker process gone, where multiprocessing.Pool would quietly replace it and wait forever, and
+    _chunk_results catches the one death the executor misses (in the middle of sending a result).
     Closing the generator early (an error, Ctrl-C) terminates the workers.
     """
     if workers == 1:
@@ -431,14 +430,19 @@ def run_tasks(
             executor = ProcessPoolExecutor(
                 workers, mp_context=context, initializer=init_worker, initargs=(builtin,)
             )
+            size = max(1, min(8, len(jobs) // (workers * 8)))
             try:
-                results = executor.map(task, jobs, chunksize=max(1, min(8, len(jobs) // (workers * 8))))
+                chunks = [
+                    executor.submit(run_chunk, task, jobs[i : i + size]) for i in range(0, len(jobs), size)
+                ]
             except (OSError, ValueError) as error:
                 # a worker died while the next was being started: the executor closed its pipes
                 # (OSError "handle is closed", or ValueError "bad value(s) in fds_to_keep" from the
                 # spawn, given a closed descriptor)
                 raise BrokenProcessPool(str(error)) from error
-        yield from results
+        chunks.reverse()  # popped in order, so a chunk's results are let go once yielded
+        while chunks:
+            yield from _chunk_results(executor, chunks.pop())
         finished = True
     except BrokenProcessPool:
         raise ScanError(
@@ -452,6 +456,47 @@ def run_tasks(
                 executor.shutdown(wait=True)
             else:
                 _stop_workers(executor)  # shuts the executor down too
+
+
+#: Seconds between looks at the workers while a result is awaited, and how long a worker may be
+#: gone before the pool counts as broken without the executor having noticed (see _chunk_results).
+WATCH_SECONDS = 0.25
+DEAD_WORKER_GRACE = 2.0
+
+
+def _chunk_results(executor: ProcessPoolExecutor, chunk: Future[list[Result]]) -> list[Result]:
+    """The results of one chunk, or BrokenProcessPool once a worker has been gone for
+    DEAD_WORKER_GRACE seconds with the executor still waiting.
+
+    The executor notices a dead worker by itself, except one killed (SIGKILL, the OOM killer) in
+    the middle of sending a result: its manager thread then waits for the rest of the message
+    forever (the other workers and this process hold the result pipe's write end, so it never
+    ends). Workers only exit when the pool is shut down, so one gone while results are awaited
+    means a broken pool; _stop_workers then ends the manager thread's wait.
+    """
+    gone_since: float | None = None
+    while True:
+        try:
+            return chunk.result(timeout=WATCH_SECONDS)
+        except TimeoutError:
+            pass
+        if not _a_worker_exited(executor):
+            gone_since = None
+        elif gone_since is None:
+            gone_since = time.monotonic()
+        elif time.monotonic() - gone_since > DEAD_WORKER_GRACE:
+            raise BrokenProcessPool("a worker process exited while its results were awaited")
+
+
+def _a_worker_exited(executor: ProcessPoolExecutor) -> bool:
+    """Has any of the executor's worker processes exited? (Their sentinels, which do not reap them.)"""
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    try:
+        return bool(processes) and bool(
+            connection.wait([process.sentinel for process in processes], timeout=0)
+        )
+    except (OSError, ValueError):  # a process object closed by the executor: gone
+        return True
 
 
 def _stop_workers(executor: ProcessPoolExecutor) -> None:

@@ -406,10 +406,10 @@ def test_a_worker_dying_while_the_next_one_starts_is_the_same_clean_error(tmp_pa
     synthesize(tmp_path / "data", routes=4, seed=0, faults=False, frames=(5, 5), sensors=())
     out = tmp_path / "out" / "m.parquet"
 
-    def map_on_closed_pipes(self, *args, **kwargs):
+    def submit_on_closed_pipes(self, *args, **kwargs):
         raise error
 
-    monkeypatch.setattr(ProcessPoolExecutor, "map", map_on_closed_pipes)
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", submit_on_closed_pipes)
     with pytest.raises(ScanError, match="a worker process died"):
         index_dataset([tmp_path / "data"], out, workers=2)
     assert not out.parent.exists() or list(out.parent.iterdir()) == []
@@ -463,6 +463,40 @@ def test_a_route_table_travels_as_a_bare_batch_when_it_has_the_declared_schema()
         assert data[:1] == STREAM and from_ipc(data, declared).equals(rows)
 
 
+def test_a_worker_killed_while_sending_a_result_fails_the_run_instead_of_hanging(tmp_path):
+    """The executor's manager thread waits forever for the rest of a half-sent message (the other
+    workers and this process hold the pipe's write end): run_tasks notices the worker gone."""
+    import threading
+    import time
+
+    from pool_tasks import quick_or_killed_while_sending
+
+    from datacur.indexing import run_tasks
+
+    go = tmp_path / "go"
+    outcome: list[object] = []
+    existing = _children()
+
+    def run() -> None:
+        results = run_tasks(quick_or_killed_while_sending, [(0, ""), (1, str(go))], workers=2)
+        try:
+            outcome.append(next(results))
+            go.touch()  # job 1 may send half its result and die now
+            outcome.extend(results)
+        except ScanError as error:
+            outcome.append(error)
+
+    started = time.monotonic()
+    runner = threading.Thread(target=run, daemon=True)
+    runner.start()
+    runner.join(timeout=60)
+    assert not runner.is_alive(), "the run hung"
+    assert outcome[0] == b"done"
+    assert isinstance(outcome[-1], ScanError) and "a worker process died" in str(outcome[-1])
+    assert time.monotonic() - started < 30
+    assert _children() <= existing  # the other worker was stopped too
+
+
 def test_stopping_the_pool_while_a_worker_sends_a_result_does_not_hang(tmp_path):
     """A worker terminated in the middle of sending a result leaves half a message in the result
     pipe; the executor's manager thread then waited for the rest forever (this process holds the
@@ -477,6 +511,7 @@ def test_stopping_the_pool_while_a_worker_sends_a_result_does_not_hang(tmp_path)
     marker = tmp_path / "half-sent"
     results = run_tasks(quick_or_half_sent, [(0, ""), (1, str(marker))], workers=2)
     assert next(results) == b"done"  # the pool runs
+    (tmp_path / "half-sent.go").touch()
     deadline = time.monotonic() + 60
     while not marker.exists() and time.monotonic() < deadline:  # job 1 has sent half a message
         time.sleep(0.01)

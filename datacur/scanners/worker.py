@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import gc
 import signal
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import pyarrow as pa
 
@@ -14,6 +15,9 @@ from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.pandas_probe import skip_pyarrow_pandas_probe
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text, undecodable_names
+
+Job = TypeVar("Job")
+Result = TypeVar("Result")
 
 
 def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | None, dict[str, Any]]:
@@ -60,6 +64,12 @@ def init_worker(builtin_scanner: bool = False) -> None:
     dump_stacks_on_sigusr1()  # as in the main process
     if builtin_scanner:
         skip_pyarrow_pandas_probe()
+
+
+def run_chunk(task: Callable[[Job], Result], jobs: Sequence[Job]) -> list[Result]:
+    """`task` over a chunk of jobs: what run_tasks (datacur.indexing) submits to a worker, one result
+    message per chunk. Here, not there, so that workers need not import the indexing module."""
+    return [task(job) for job in jobs]
 
 
 #: The first byte of a route's message: a bare IPC record batch of the scanner's declared schema,
