@@ -36,6 +36,9 @@ POINT_V1 = pa.list_(pa.float64(), 2)
 
 #: Rows per Parquet row group of every manifest writer.
 ROW_GROUP_ROWS = 20_000
+#: zstd level of both writers: pyarrow's default (ManifestWriter), given to polars' sink, whose own
+#: default (3) writes 306k filtered rows 20% slower for a file 1% smaller (docs/performance.md).
+ZSTD_LEVEL = 1
 
 #: Columns every manifest has, whatever the scanner (contract.md).
 REQUIRED_COLUMNS = (
@@ -310,7 +313,12 @@ class ManifestWriter:
         # The Arrow schema (which carries our metadata) is stored by hand at close, once the metadata is known.
         dictionary = [f.name for f in self.schema if _dictionary_worthy(f)]
         self._writer = pq.ParquetWriter(
-            tmp, self.schema, compression="zstd", store_schema=False, use_dictionary=dictionary
+            tmp,
+            self.schema,
+            compression="zstd",
+            compression_level=ZSTD_LEVEL,
+            store_schema=False,
+            use_dictionary=dictionary,
         )
         return self
 
@@ -395,7 +403,11 @@ def sink_manifest(
     with atomic_path(path) as tmp:
         try:
             query.select(schema.names).cast(dtypes).sink_parquet(
-                tmp, compression="zstd", row_group_size=ROW_GROUP_ROWS, metadata=keys
+                tmp,
+                compression="zstd",
+                compression_level=ZSTD_LEVEL,
+                row_group_size=ROW_GROUP_ROWS,
+                metadata=keys,
             )
         except pl.exceptions.ComputeError as error:  # polars reports a failed write as a ComputeError
             message = str(error)
