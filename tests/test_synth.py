@@ -339,3 +339,31 @@ def test_waiting_and_creeping_look_like_the_real_expert(dataset):
             if frame["vehicle_hazard"]:
                 assert frame["vehicle_affecting_id"] is not None
     assert waiting > 0.25 * summary.frames and creeping > 0.002 * summary.frames
+
+
+def test_files_are_laid_out_as_the_collector_writes_them(tmp_path):
+    """PDM-Lite's data agent writes measurements and boxes with indent=4 (the real samples' layout)
+    and gzip's default level 9; results.json.gz with indent=2. The index's read cost (inflate,
+    decode) depends on these bytes, so the benchmarks read what a real collection holds."""
+    from datacur.synth.writing import pretty_json
+
+    root = tmp_path / "d"
+    summary = synthesize(root, routes=1, seed=3, faults=False, frames=(2, 2), sensors=("boxes",))
+    route = root / summary.routes[0].route
+    for folder, sample in (
+        ("measurements", "measurements_real_frame.json"),
+        ("boxes", "boxes_real_frame_partial.json"),
+    ):
+        data = (route / folder / "0000.json.gz").read_bytes()
+        assert data[8] == 2  # gzip's XFL byte: 2 = the slowest, best compression (level 9)
+        text = gzip.decompress(data).decode()
+        assert text == json.dumps(json.loads(text), indent=4)
+        real = (SAMPLES / sample).read_text()
+        assert real.rstrip() == json.dumps(json.loads(real), indent=4)  # the real frame's layout
+    results = gzip.decompress((route / "results.json.gz").read_bytes()).decode()
+    assert results == json.dumps(json.loads(results), indent=2)
+    record = {"a": [[1.5, -2.0], []], "b": {"c": None, "d": "x"}, "e": {}, "f": True, "g": [{"h": [1]}]}
+    for indent in (2, 4):
+        assert pretty_json(record, indent).decode() == json.dumps(record, indent=indent)
+    with pytest.raises(ValueError, match="indent"):
+        pretty_json(record, 3)

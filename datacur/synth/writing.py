@@ -49,9 +49,31 @@ JPEG = b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01\x01\x00\x00\x01\x00\x01\x00\x00\xf
 PLACEHOLDER = {".jpg": JPEG, ".png": _png(), ".laz": _laz()}
 
 
-def gzip_json(record: object) -> bytes:
-    """Compact JSON, gzipped with a fixed header (mtime 0) so the bytes depend only on the record."""
-    return gzip.compress(orjson.dumps(record), compresslevel=6, mtime=0)
+#: gzip's level in PDM-Lite's files: `gzip.open`'s default.
+GZIP_LEVEL = 9
+
+
+def pretty_json(record: object, indent: int = 4) -> bytes:
+    """JSON as PDM-Lite writes it (carla_garage's data agent: measurements and boxes with `ujson.dump`
+    / `json.dump` and indent=4, results.json.gz with indent=2): one value per line; the same bytes
+    as `json.dumps(record, indent=indent)` (indent 2 or 4), 2-3x faster. orjson indents by two: for
+    four, each line's indent is doubled by moving a marker across it one pair of spaces at a time
+    (JSON strings hold no raw newline, so every newline starts a line)."""
+    text = orjson.dumps(record, option=orjson.OPT_INDENT_2)
+    if indent == 2:
+        return text
+    if indent != 4:
+        raise ValueError(f"indent must be 2 or 4, not {indent!r}")
+    text = text.replace(b"\n", b"\n\x01")
+    while b"\x01  " in text:
+        text = text.replace(b"\x01  ", b"    \x01")
+    return text.replace(b"\x01", b"")
+
+
+def gzip_json(record: object, indent: int = 4) -> bytes:
+    """pretty_json, gzipped at GZIP_LEVEL with a fixed header (mtime 0) so the bytes depend only on
+    the record."""
+    return gzip.compress(pretty_json(record, indent), compresslevel=GZIP_LEVEL, mtime=0)
 
 
 def broken_bytes(record: object, kind: str) -> bytes:
@@ -62,8 +84,8 @@ def broken_bytes(record: object, kind: str) -> bytes:
     if kind == "empty_file":
         return b""
     if kind == "bad_json":
-        text = orjson.dumps(record)
-        return gzip.compress(text[: len(text) // 2], compresslevel=6, mtime=0)
+        text = pretty_json(record)
+        return gzip.compress(text[: len(text) // 2], compresslevel=GZIP_LEVEL, mtime=0)
     raise ValueError(f"unknown fault kind {kind!r}")
 
 
@@ -117,7 +139,7 @@ def write_empty_route(route_dir: Path, folders: tuple[str, ...]) -> dict[str, li
 
 
 def write_results(route_dir: Path, record: dict[str, Any]) -> None:
-    (route_dir / "results.json.gz").write_bytes(gzip_json(record))
+    (route_dir / "results.json.gz").write_bytes(gzip_json(record, indent=2))
 
 
 def write_strays(root: Path, scenario_dirs: list[Path]) -> list[str]:
