@@ -18,7 +18,6 @@ from typing import Any, Literal, NamedTuple, overload
 import numpy as np
 import polars as pl
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from datacur.errors import ManifestError, PluginError
 from datacur.filters.base import Filter, FilterResult
@@ -26,7 +25,7 @@ from datacur.manifest import (
     check_replaceable,
     lineage_step,
     no_rows,
-    read_metadata,
+    read_schema_and_metadata,
     require_columns,
     sink_manifest,
     to_arrow,
@@ -476,8 +475,7 @@ def filter_manifest_file(
     target = Path(output) if output is not None else default_output(path)
     check_replaceable(target)  # before the work; the write creates missing folders
     path = Path(path)
-    metadata = read_metadata(path)
-    source = pq.read_schema(path)
+    source, metadata = read_schema_and_metadata(path)
     names = source.names
     try:
         frame = pl.read_parquet(path, columns=view_columns(steps, names))

@@ -129,6 +129,12 @@ def path_expr(column: str, metadata: dict[str, Any]) -> pl.Expr:
 
 def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The `datacur` metadata of a manifest; ManifestError if the file is not a manifest we can read."""
+    return read_schema_and_metadata(path)[1]
+
+
+def read_schema_and_metadata(path: str | os.PathLike[str]) -> tuple[pa.Schema, dict[str, Any]]:
+    """The Arrow schema and the `datacur` metadata of a manifest, from one read of its footer (which
+    holds the routes table: megabytes at thousands of routes); ManifestError as read_metadata."""
     path = Path(path)
     if not path.is_file():
         raise ManifestError(f"{path}: no such manifest file")
@@ -155,7 +161,7 @@ def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
             f"{path}: manifest schema version {version!r} is not supported by datacur {__version__} "
             f"(supported: {sorted(SUPPORTED_SCHEMA_VERSIONS)}); upgrade datacur or re-index"
         )
-    return metadata
+    return schema, metadata
 
 
 def scan_manifest(path: str | os.PathLike[str]) -> pl.LazyFrame:
