@@ -19,3 +19,14 @@ class PluginError(DatacurError):
 
 class OutputError(DatacurError):
     """An output file cannot be written."""
+
+
+def damaged_parquet(subject: str, error: Exception) -> ManifestError:
+    """The error for Parquet data whose footer reads but whose pages do not (a decoding error of
+    polars or pyarrow): `subject` names what cannot be read (a manifest's rows, when the caller
+    knows the file; else "a Parquet file")."""
+    reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+    return ManifestError(
+        f"{subject} cannot be read ({reason}); the file is damaged: "
+        "re-create it (datacur index, or the command that wrote it)"
+    )

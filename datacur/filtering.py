@@ -19,7 +19,7 @@ import numpy as np
 import polars as pl
 import pyarrow as pa
 
-from datacur.errors import ManifestError, PluginError
+from datacur.errors import PluginError, damaged_parquet
 from datacur.filters.base import Filter, FilterResult
 from datacur.manifest import (
     check_replaceable,
@@ -480,7 +480,7 @@ def filter_manifest_file(
     try:
         frame = pl.read_parquet(path, columns=view_columns(steps, names))
     except pl.exceptions.ComputeError as error:
-        raise damaged(path, error) from None
+        raise damaged_parquet(f"{path}: the manifest's rows", error) from None
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
@@ -512,17 +512,8 @@ def filter_manifest_file(
     try:
         sink_manifest(query, target, schema, with_lineage(metadata, step))
     except pl.exceptions.ComputeError as error:  # a write error is an OutputError by now
-        raise damaged(path, error) from None
+        raise damaged_parquet(f"{path}: the manifest's rows", error) from None
     return FilterRun(target, report)
-
-
-def damaged(path: Path, error: Exception) -> ManifestError:
-    """The error for a manifest whose footer reads but whose rows do not (polars' decoding error)."""
-    reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-    return ManifestError(
-        f"{path}: the manifest's rows cannot be read ({reason}); the file is damaged: "
-        "re-create it (datacur index, or the command that wrote it)"
-    )
 
 
 class FilterRun(NamedTuple):

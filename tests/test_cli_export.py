@@ -53,4 +53,4 @@ def test_a_damaged_manifest_exits_1_with_one_line(tmp_path_factory, tmp_path):
     result = run("export", bad, "-o", tmp_path / "packs")
     assert result.exit_code == 1, result.output
     assert result.output.startswith("error: a Parquet file cannot be read (")
-    assert result.output.count("\n") == 1 and "it is damaged" in result.output
+    assert result.output.count("\n") == 1 and "the file is damaged" in result.output

@@ -162,5 +162,5 @@ def test_a_damaged_manifest_exits_1_with_one_line(manifests, tmp_path):
     result = run(str(bad), "-o", str(out))
     assert result.exit_code == 1, result.output
     assert result.output.startswith("error: a Parquet file cannot be read (parquet: ")
-    assert result.output.count("\n") == 1 and "it is damaged" in result.output
+    assert result.output.count("\n") == 1 and "the file is damaged" in result.output
     assert not out.exists()

@@ -14,7 +14,7 @@ import click
 
 from datacur._version import __version__
 from datacur.diagnostics import dump_stacks_on_sigusr1
-from datacur.errors import DatacurError
+from datacur.errors import DatacurError, damaged_parquet
 
 #: command name -> (module, function) of its click command.
 COMMANDS = {
@@ -56,11 +56,7 @@ class _Group(click.Group):
         except Exception as error:
             if not _is_damaged_parquet(error):
                 raise
-            click.echo(
-                f"error: a Parquet file cannot be read ({str(error).splitlines()[0]}); it is damaged: "
-                "re-create it (datacur index, or the command that wrote it)",
-                err=True,
-            )
+            click.echo(f"error: {damaged_parquet('a Parquet file', error)}", err=True)
             ctx.exit(1)
         except KeyboardInterrupt:
             click.echo("interrupted", err=True)
