@@ -478,7 +478,10 @@ def filter_manifest_file(
     source, metadata = read_schema_and_metadata(path)
     names = source.names
     try:
-        frame = pl.read_parquet(path, columns=view_columns(steps, names))
+        # one chunk per column instead of one per row group: the label-change rule reads the
+        # checkpoints as one Arrow array (which joined the chunks into a copy anyway), and a frame
+        # whose columns are chunked differently (these and the decisions) is rechunked on every select
+        frame = pl.read_parquet(path, columns=view_columns(steps, names)).rechunk()
     except pl.exceptions.ComputeError as error:
         raise damaged_parquet(f"{path}: the manifest's rows", error) from None
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
