@@ -488,9 +488,14 @@ def _chunk_results(executor: ProcessPoolExecutor, chunk: Future[list[Result]]) -
             raise BrokenProcessPool("a worker process exited while its results were awaited")
 
 
+def _worker_processes(executor: ProcessPoolExecutor) -> list[Any]:
+    """The executor's worker processes (multiprocessing Process objects) started so far."""
+    return list((getattr(executor, "_processes", None) or {}).values())
+
+
 def _a_worker_exited(executor: ProcessPoolExecutor) -> bool:
     """Has any of the executor's worker processes exited? (Their sentinels, which do not reap them.)"""
-    processes = list((getattr(executor, "_processes", None) or {}).values())
+    processes = _worker_processes(executor)
     try:
         return bool(processes) and bool(
             connection.wait([process.sentinel for process in processes], timeout=0)
@@ -511,7 +516,7 @@ def _stop_workers(executor: ProcessPoolExecutor) -> None:
     Ctrl-C that never returned): closing that end turns the wait into an EOFError, which the
     thread takes for a broken pool, and it ends.
     """
-    processes = list((getattr(executor, "_processes", None) or {}).values())
+    processes = _worker_processes(executor)
     manager = getattr(executor, "_executor_manager_thread", None)
     result_queue = getattr(executor, "_result_queue", None)
     executor.shutdown(wait=False, cancel_futures=True)

@@ -71,9 +71,13 @@ def pretty_json(record: object, indent: int = 4) -> bytes:
 
 
 def gzip_json(record: object, indent: int = 4) -> bytes:
-    """pretty_json, gzipped at GZIP_LEVEL with a fixed header (mtime 0) so the bytes depend only on
-    the record."""
-    return gzip.compress(pretty_json(record, indent), compresslevel=GZIP_LEVEL, mtime=0)
+    """pretty_json, gzipped (_gzip)."""
+    return _gzip(pretty_json(record, indent))
+
+
+def _gzip(data: bytes) -> bytes:
+    """`data` gzipped at GZIP_LEVEL with a fixed header (mtime 0), so the bytes depend only on `data`."""
+    return gzip.compress(data, compresslevel=GZIP_LEVEL, mtime=0)
 
 
 def broken_bytes(record: object, kind: str) -> bytes:
@@ -85,7 +89,7 @@ def broken_bytes(record: object, kind: str) -> bytes:
         return b""
     if kind == "bad_json":
         text = pretty_json(record)
-        return gzip.compress(text[: len(text) // 2], compresslevel=GZIP_LEVEL, mtime=0)
+        return _gzip(text[: len(text) // 2])
     raise ValueError(f"unknown fault kind {kind!r}")
 
 
