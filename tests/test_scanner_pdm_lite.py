@@ -63,6 +63,15 @@ def test_valid_route_has_all_columns_and_labels(tmp_path):
         (gzip.compress(b'{"speed": 1.0}' * 50, mtime=0)[:30], "truncated_gzip", "truncated gzip"),
         (b"this is not gzip", "bad_gzip", "not a gzip file"),
         (b"\x1f\x8b\x08\x00" + b"\xff" * 40, "bad_gzip", "corrupt gzip data"),
+        # the gzip trailer's size is only a hint: 0, too large or too small, the file is still checked
+        (b"\x1f\x8b\x08\x00" + b"\x00" * 20, "bad_gzip", "corrupt gzip data"),
+        (gzip.compress(b'{"speed": 1.0}', mtime=0)[:-4] + b"\xff" * 4, "bad_gzip", "incorrect length check"),
+        (gzip.compress(b'{"speed": 1.0}', mtime=0)[:-4] + b"\x01\x00\x00\x00", "bad_gzip", "length check"),
+        (
+            gzip.compress(b'{"speed": 1.0}', mtime=0)[:-8] + b"\x00" * 4 + b"\x0e\x00\x00\x00",
+            "bad_gzip",
+            "data check",
+        ),
         (gzip.compress(b"[1, 2]", mtime=0), "bad_fields", "Expected `object`, got `array`"),
         (
             gzip.compress(b'{"speed": 1.0}', mtime=0),

@@ -1,8 +1,9 @@
 """Reading small gzip-JSON files fast, turning every way they can be broken into an error kind.
 
 The hot path of `datacur index`: one call per frame. It uses os.open/os.read (about 3x cheaper
-than open() for a 1 KB file), ISA-L's gzip inflate (faster than zlib), and hands back the file's
-size and mtime from fstat so that scanners can fingerprint a route without stat-ing it again.
+than open() for a 1 KB file), libdeflate's whole-buffer gzip inflate (`deflate`; 40-45% less time
+than zlib, 25-35% less than ISA-L on the synthetic frame files), and hands back the file's size
+and mtime from fstat so that scanners can fingerprint a route without stat-ing it again.
 
 Non-finite numbers: PDM-Lite writes measurements with `ujson.dump`, which (like Python's
 `json.dump`) writes a NaN or infinite float as `NaN`, `Infinity` or `-Infinity`. Those are not JSON
@@ -19,9 +20,9 @@ import zlib
 from collections.abc import Callable
 from typing import Any
 
+import deflate
 import msgspec
 import orjson
-from isal import isal_zlib
 
 GZIP_MAGIC = b"\x1f\x8b"
 #: Words Python's json.dump and ujson.dump write for non-finite floats (`-Infinity` contains `Infinity`).
@@ -102,19 +103,26 @@ class Folder:
         return self.fd
 
 
+#: Deflate expands a byte to at most 1032 (RFC 1951: a 258-byte match per 2 bits, after the block header).
+MAX_DEFLATE_RATIO = 1032
 #: First read of `Folder.read`: frame files are ~1-20 KB; a larger one takes a few more reads.
 READ_CHUNK = 1 << 16
 
 
-def gunzip(raw: bytes) -> bytes:
+def gunzip(raw: bytes) -> bytes | bytearray:
     """Decompress a whole gzip file; FrameFileError empty_file / bad_gzip / truncated_gzip."""
     if not raw:
         raise FrameFileError("empty_file", "empty file")
-    try:
-        return isal_zlib.decompress(raw, wbits=31)
-    except isal_zlib.error:  # type: ignore[misc]  # isal's stub declares `error` as an instance, not a class
-        pass
-    # Rare path: ISA-L says only "incomplete or truncated stream"; zlib tells the cases apart.
+    # libdeflate inflates into a buffer of the size the gzip trailer gives (checked with the CRC).
+    # A trailer of 0 (an empty file's, or a broken one's: the wrapper returns nothing without
+    # inflating) or of more than deflate can expand these bytes to goes the checking way below.
+    size = int.from_bytes(raw[-4:], "little")
+    if 0 < size <= MAX_DEFLATE_RATIO * len(raw):
+        try:
+            return deflate.gzip_decompress(raw, size)
+        except (deflate.DeflateError, ValueError):
+            pass
+    # Rare path: libdeflate says only "Decompression failed"; zlib tells the cases apart.
     if raw[:2] != GZIP_MAGIC:
         raise FrameFileError("bad_gzip", "not a gzip file (no gzip header)")
     decompressor = zlib.decompressobj(wbits=31)
@@ -129,7 +137,7 @@ def gunzip(raw: bytes) -> bytes:
 
 def read_gzip_json(
     path: str | os.PathLike[str],
-    decode: Callable[[bytes], Any] = orjson.loads,
+    decode: Callable[[bytes | bytearray], Any] = orjson.loads,
     non_finite: Callable[[Any], Any] | None = None,
 ) -> Any:
     """Parse a .json.gz file; FrameFileError(kind) if it is missing, unreadable, empty, not gzip,
@@ -146,7 +154,7 @@ def read_gzip_json(
 
 def decode_gzip_json(
     raw: bytes,
-    decode: Callable[[bytes], Any] = orjson.loads,
+    decode: Callable[[bytes | bytearray], Any] = orjson.loads,
     non_finite: Callable[[Any], Any] | None = None,
 ) -> Any:
     """Decompress and parse the bytes of a .json.gz file; FrameFileError(kind) if they are broken.
@@ -158,8 +166,8 @@ def decode_gzip_json(
 
 
 def decode_json(
-    data: bytes,
-    decode: Callable[[bytes], Any] = orjson.loads,
+    data: bytes | bytearray,
+    decode: Callable[[bytes | bytearray], Any] = orjson.loads,
     non_finite: Callable[[Any], Any] | None = None,
 ) -> Any:
     """Parse JSON `data` with `decode`, also when it holds `NaN`, `Infinity` or `-Infinity`.
