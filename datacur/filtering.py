@@ -28,7 +28,6 @@ from datacur.manifest import (
     read_schema_and_metadata,
     require_columns,
     sink_manifest,
-    to_arrow,
     with_lineage,
 )
 from datacur.params import Param, parse_spec
@@ -495,7 +494,9 @@ def filter_manifest_file(
         decisions = decisions.filter(pl.col("kept")).drop("kept")
     inputs = [name for name in names if name not in OUTPUT_COLUMNS]
     schema = pa.schema(
-        [source.field(name) for name in inputs] + list(to_arrow(decisions.head(0).drop(row)).schema)
+        # sink_manifest gives every field the contract's plain type; no cast here (a cast of even
+        # an empty table imports pyarrow.compute, ~60 ms)
+        [source.field(name) for name in inputs] + list(decisions.head(0).drop(row).to_arrow().schema)
     )
     parameters = {
         "input": str(path),

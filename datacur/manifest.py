@@ -378,7 +378,7 @@ def write_manifest(
     """Write `frame` with `metadata` to `path` atomically; returns the path. A polars frame is
     written by sink_manifest (every core encoding), an Arrow table by ManifestWriter."""
     if not isinstance(frame, pa.Table):
-        return sink_manifest(frame.lazy(), path, to_arrow(frame.head(0)).schema, metadata)
+        return sink_manifest(frame.lazy(), path, frame.head(0).to_arrow().schema, metadata)  # no cast
     table = to_arrow(frame)
     with ManifestWriter(path, table.schema) as writer:
         writer.write(table)
