@@ -476,13 +476,14 @@ def filter_manifest_file(
     path = Path(path)
     source, metadata = read_schema_and_metadata(path)
     names = source.names
+    rows_of = f"{path}: the manifest's rows"  # what a decoding error (damaged_parquet) names
     try:
         # one chunk per column instead of one per row group: the label-change rule reads the
         # checkpoints as one Arrow array (which joined the chunks into a copy anyway), and a frame
         # whose columns are chunked differently (these and the decisions) is rechunked on every select
         frame = pl.read_parquet(path, columns=view_columns(steps, names)).rechunk()
     except pl.exceptions.ComputeError as error:
-        raise damaged_parquet(f"{path}: the manifest's rows", error) from None
+        raise damaged_parquet(rows_of, error) from None
     decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
@@ -516,7 +517,7 @@ def filter_manifest_file(
     try:
         sink_manifest(query, target, schema, with_lineage(metadata, step))
     except pl.exceptions.ComputeError as error:  # a write error is an OutputError by now
-        raise damaged_parquet(f"{path}: the manifest's rows", error) from None
+        raise damaged_parquet(rows_of, error) from None
     return FilterRun(target, report)
 
 

@@ -1,8 +1,8 @@
 """Reading small gzip-JSON files fast, turning every way they can be broken into an error kind.
 
 The hot path of `datacur index`: one call per frame. It uses os.open/os.read (about 3x cheaper
-than open() for a 1 KB file), libdeflate's whole-buffer gzip inflate (`deflate`; 40-45% less time
-than zlib, 25-35% less than ISA-L on the synthetic frame files), and hands back the file's size
+than open() for a 1 KB file), libdeflate's whole-buffer gzip inflate (`deflate`; 42-44% less time
+than zlib, 24-36% less than ISA-L on the synthetic frame files), and hands back the file's size
 and mtime from fstat so that scanners can fingerprint a route without stat-ing it again.
 
 Non-finite numbers: PDM-Lite writes measurements with `ujson.dump`, which (like Python's
