@@ -3,10 +3,12 @@
 pyarrow's first `pa.array()` (and its first `to_numpy()`, `np.asarray` of an Arrow array, ...)
 imports pandas only to check whether the values are pandas objects (apache/arrow#34994). datacur's
 own code hands pyarrow plain Python, numpy and Arrow values, so a process that runs only datacur's
-code (a scan worker of a built-in scanner; `datacur filter` with built-in filters; `datacur report`,
-`export` and `merge`) makes that probe fail once, and pyarrow then skips it. Not done where third-party code runs: pyarrow still converts
-pandas objects after the skip, but through its generic path (a tz-aware nanosecond series, for one,
-comes out in microseconds).
+code makes that probe fail once, and pyarrow then skips it: a scan worker of a built-in scanner;
+`datacur filter` with built-in filters; `datacur index` and `validate` when no third-party scanner
+is installed (they read a few routes in their own process), `weights` when no third-party analyzer
+is; `datacur report`, `export`, `merge` and `split`. Not done where third-party code runs: pyarrow
+still converts pandas objects after the skip, but through its generic path (a tz-aware nanosecond
+series, for one, comes out in microseconds).
 """
 
 from __future__ import annotations

@@ -35,6 +35,7 @@ __all__ = [
     "RouteScan",
     "Scanner",
     "load_plugin",
+    "only_builtins",
     "plugin_names",
     "unknown_plugin_message",
 ]
@@ -95,6 +96,12 @@ def _entry_points(group: str) -> dict[str, EntryPoint]:
 def plugin_names(group: str) -> list[str]:
     """Sorted names of the plugins registered in `group`."""
     return sorted(_entry_points(group))
+
+
+def only_builtins(group: str) -> bool:
+    """True when every plugin registered in `group` is datacur's own (defined in a `datacur.`
+    module), i.e. no third-party plugin of that group can run in this process."""
+    return all(ep.module.startswith("datacur.") for ep in _entry_points(group).values())
 
 
 @overload

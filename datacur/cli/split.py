@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from datacur import pandas_probe
 from datacur.cli.options import Number, output_option, usage_errors
 from datacur.splits import GROUPS, UnknownGroupError, split_manifest_file
 
@@ -31,6 +32,7 @@ def split_command(
         raise click.UsageError(
             "give either --val (one or more groups) or --val-fraction, not both or neither"
         )
+    pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
     with usage_errors("'--val'", UnknownGroupError):
         result = split_manifest_file(manifest, output, by, list(val) if val else None, val_fraction, seed)
     click.echo(result.format())

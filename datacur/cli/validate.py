@@ -6,7 +6,9 @@ from pathlib import Path
 
 import click
 
+from datacur import pandas_probe
 from datacur.cli.options import format_option, output_option
+from datacur.plugins import SCANNERS, only_builtins
 
 
 @click.command("validate")
@@ -33,6 +35,8 @@ def validate_command(
     """
     from datacur.validation.run import validate
 
+    if only_builtins(SCANNERS):  # a root is indexed, its few routes in this process: ~0.2 s less
+        pandas_probe.skip_pyarrow_pandas_probe()
     result = validate(source, deep=deep, output=output, workers=workers, fmt=fmt)
     click.echo(result.to_json() if as_json else result.format())
     if strict and not result.problems.is_empty():
