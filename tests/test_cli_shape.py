@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def command(name: str):
-    module, function = COMMANDS[name]
+    module, function, _ = COMMANDS[name]
     return getattr(importlib.import_module(module), function)
 
 
@@ -32,6 +32,33 @@ def test_the_output_option_is_dash_o_output(name):
 def test_each_command_module_is_well_under_60_lines(name):
     path = ROOT / (COMMANDS[name][0].replace(".", "/") + ".py")
     assert len(path.read_text().splitlines()) < 60, path
+
+
+def test_the_command_list_imports_no_command():
+    """`datacur --help` lists every command with its line from COMMANDS, without importing a
+    command module (the report's pulls in matplotlib: ~1 s)."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+from click.testing import CliRunner
+from datacur.cli import COMMANDS, cli
+result = CliRunner().invoke(cli, ["--help"])
+assert result.exit_code == 0, result.output
+for name, (_, _, summary) in COMMANDS.items():
+    assert f"  {name} " in result.output and summary in result.output, name
+heavy = [m for m in sys.modules if m.partition(".")[0] in ("polars", "pyarrow", "matplotlib", "numpy")]
+assert not heavy, heavy
+assert not {module for module, _, _ in COMMANDS.values()} & set(sys.modules)
+"""
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_each_listed_line_is_short_and_a_sentence(name):
+    summary = COMMANDS[name][2]
+    assert summary.endswith(".") and len(f"  {name:<10}{summary}") <= 80, summary
 
 
 def test_report_summary_format_is_the_printed_line():
