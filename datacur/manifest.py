@@ -10,6 +10,7 @@ import base64
 import json
 import os
 from collections.abc import Iterable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
@@ -298,6 +299,10 @@ class ManifestWriter:
     `upgrade_schema` (tables are cast to it) and the metadata through `upgrade_metadata`. zstd, no
     byte-stream-split: it would save 12% of the file but doubles polars' decode of the float columns
     (1M rows, bench/layout.py; docs/manifest.md, "Schema versions").
+
+    Each full row group is encoded and written in a thread behind the caller (pyarrow releases the
+    GIL), so the next one is gathered (routes received, or read from another manifest) meanwhile;
+    one row group at a time is in flight. A write error is raised by the next `write` or at the end.
     """
 
     def __init__(
@@ -312,6 +317,8 @@ class ManifestWriter:
         self._pending: list[pa.Table] = []  # small tables (one route each) gathered into one row group
         self._pending_rows = 0
         self._target = atomic_path(self.path)
+        self._thread: ThreadPoolExecutor | None = None
+        self._in_flight: Future[None] | None = None  # the row group being written in the thread
 
     def __enter__(self) -> ManifestWriter:
         check_replaceable(self.path)
@@ -326,6 +333,7 @@ class ManifestWriter:
             store_schema=False,
             use_dictionary=dictionary,
         )
+        self._thread = ThreadPoolExecutor(1, thread_name_prefix="manifest-writer")
         return self
 
     def write(self, table: pa.Table | pl.DataFrame) -> None:
@@ -347,10 +355,27 @@ class ManifestWriter:
 
     def _flush(self) -> None:
         if self._pending:
-            # One chunk per column: the Parquet writer is ~1.5x slower on a table of many small chunks.
-            table = pa.concat_tables(self._pending).combine_chunks()
-            self._parquet().write_table(table, self.row_group_size)
+            writer, pending = self._parquet(), self._pending
             self._pending, self._pending_rows = [], 0
+            self._wait()  # the row group before this one is written (or its error raised)
+            assert self._thread is not None
+            self._in_flight = self._thread.submit(self._write_group, writer, pending)
+
+    def _write_group(self, writer: pq.ParquetWriter, tables: list[pa.Table]) -> None:
+        # One chunk per column: the Parquet writer is ~1.5x slower on a table of many small chunks.
+        writer.write_table(pa.concat_tables(tables).combine_chunks(), self.row_group_size)
+
+    def _wait(self) -> None:
+        """Wait for the row group in flight; its write error, if any, is raised here."""
+        in_flight, self._in_flight = self._in_flight, None
+        if in_flight is not None:
+            in_flight.result()
+
+    def _stop_thread(self) -> None:
+        """Let the row group in flight finish (a write cannot be interrupted) and end the thread."""
+        if self._thread is not None:
+            self._thread.shutdown(wait=True)
+            self._thread = None
 
     def __exit__(
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
@@ -358,6 +383,7 @@ class ManifestWriter:
         try:
             if exc_type is None:
                 self._flush()
+                self._wait()
                 if self.metadata is None:
                     raise ValueError("ManifestWriter closed without metadata")
                 encoded = _encode_metadata(upgrade_metadata(self.metadata))
@@ -365,8 +391,10 @@ class ManifestWriter:
                 self._parquet().add_key_value_metadata(
                     {b"ARROW:schema": base64.b64encode(arrow_schema), METADATA_KEY: encoded}
                 )
+            self._stop_thread()  # after an error: the row group in flight ends before the file is closed
             self._parquet().close()
         except BaseException as error:
+            self._stop_thread()
             self._target.__exit__(type(error), error, error.__traceback__)
             raise
         self._target.__exit__(exc_type, exc, tb)

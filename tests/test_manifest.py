@@ -167,3 +167,88 @@ def test_disk_path_is_exported():
     import datacur
 
     assert datacur.disk_path("a/\\xff") == "a/\udcff" and datacur.path_expr is not None
+
+
+def many_row_groups(path, groups: int = 5):
+    """Writes `groups` row groups of tiny_frame()'s two rows through a ManifestWriter."""
+    from datacur.manifest import ManifestWriter
+
+    table = tiny_frame().to_arrow()
+    with ManifestWriter(path, table.schema, row_group_size=2) as writer:
+        for _ in range(groups):
+            writer.write(table)
+        writer.metadata = metadata()
+
+
+def test_row_groups_written_behind_the_caller_keep_their_order(tmp_path):
+    from datacur.manifest import ManifestWriter
+
+    table = tiny_frame().to_arrow()
+    with ManifestWriter(tmp_path / "m.parquet", table.schema, row_group_size=2) as writer:
+        for frame in range(7):  # each table a row group of its own, in flight while the next comes
+            writer.write(
+                table.set_column(
+                    table.schema.get_field_index("frame"), "frame", pa.array([frame] * 2, pa.int32())
+                )
+            )
+        writer.metadata = metadata()
+    file = pq.ParquetFile(tmp_path / "m.parquet")
+    assert file.metadata.num_row_groups == 7
+    assert read_manifest(tmp_path / "m.parquet")["frame"].to_list() == [f for f in range(7) for _ in range(2)]
+    assert not writer_threads()
+
+
+@pytest.mark.parametrize("failing_call", [1, 3])
+def test_a_row_group_that_fails_to_write_fails_the_whole_write(tmp_path, monkeypatch, failing_call):
+    """A write error in the writer's thread is raised (by a later write, or at the end), nothing
+    is left at the output and an existing manifest there is kept."""
+    path = write_manifest(tiny_frame(), tmp_path / "m.parquet", metadata())
+    before = path.read_bytes()
+    calls = []
+    original = pq.ParquetWriter.write_table
+
+    def flaky(self, table, *args, **kwargs):
+        calls.append(table.num_rows)
+        if len(calls) == failing_call:
+            raise OSError(28, "No space left on device")
+        return original(self, table, *args, **kwargs)
+
+    monkeypatch.setattr(pq.ParquetWriter, "write_table", flaky)
+    with pytest.raises(OutputError, match="No space left"):
+        many_row_groups(path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["m.parquet"]
+    assert not writer_threads()
+
+
+def writer_threads() -> list:
+    import threading
+
+    return [thread for thread in threading.enumerate() if thread.name.startswith("manifest-writer")]
+
+
+def test_an_error_of_the_caller_waits_for_the_row_group_in_flight(tmp_path, monkeypatch):
+    """The caller fails while a row group is being written: the write finishes, then the temp file
+    is removed (not removed under the writer's feet), and the error is the caller's."""
+    import threading
+
+    from datacur.manifest import ManifestWriter
+
+    started, release = threading.Event(), threading.Event()
+    original = pq.ParquetWriter.write_table
+
+    def slow(self, table, *args, **kwargs):
+        started.set()
+        release.wait(5)
+        return original(self, table, *args, **kwargs)
+
+    monkeypatch.setattr(pq.ParquetWriter, "write_table", slow)
+    table = tiny_frame().to_arrow()
+    output = ManifestWriter(tmp_path / "m.parquet", table.schema, row_group_size=2)
+    with pytest.raises(KeyError, match="the caller"), output as writer:
+        writer.write(table)  # a full row group: handed to the thread
+        assert started.wait(5)
+        threading.Timer(0.2, release.set).start()
+        raise KeyError("the caller")
+    assert list(tmp_path.iterdir()) == []
+    assert not writer_threads()
