@@ -35,7 +35,6 @@ __all__ = [
     "RouteScan",
     "Scanner",
     "load_plugin",
-    "only_builtins",
     "plugin_names",
     "unknown_plugin_message",
 ]
