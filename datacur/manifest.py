@@ -355,15 +355,15 @@ class ManifestWriter:
 
     def _flush(self) -> None:
         if self._pending:
-            writer, pending = self._parquet(), self._pending
-            self._pending, self._pending_rows = [], 0
+            self._parquet()  # ValueError outside the `with` block
+            pending, self._pending, self._pending_rows = self._pending, [], 0
             self._wait()  # the row group before this one is written (or its error raised)
             assert self._thread is not None
-            self._in_flight = self._thread.submit(self._write_group, writer, pending)
+            self._in_flight = self._thread.submit(self._write_group, pending)
 
-    def _write_group(self, writer: pq.ParquetWriter, tables: list[pa.Table]) -> None:
+    def _write_group(self, tables: list[pa.Table]) -> None:
         # One chunk per column: the Parquet writer is ~1.5x slower on a table of many small chunks.
-        writer.write_table(pa.concat_tables(tables).combine_chunks(), self.row_group_size)
+        self._parquet().write_table(pa.concat_tables(tables).combine_chunks(), self.row_group_size)
 
     def _wait(self) -> None:
         """Wait for the row group in flight; its write error, if any, is raised here."""

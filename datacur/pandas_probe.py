@@ -45,6 +45,15 @@ def skip_pyarrow_pandas_probe() -> None:
         sys.meta_path.remove(finder)
 
 
+def skip_unless_third_party(group: str) -> None:
+    """`skip_pyarrow_pandas_probe()` unless a third-party plugin of `group` (e.g. a scanner, which
+    `datacur index` may run in its own process) is installed."""
+    from datacur.plugins import only_builtins
+
+    if only_builtins(group):
+        skip_pyarrow_pandas_probe()
+
+
 def skip_if_only_datacur(code: Iterable[object]) -> None:
     """`skip_pyarrow_pandas_probe()` when every function in `code` (e.g. the `apply` of each filter
     of a chain) is datacur's own, defined in a `datacur.` module; else nothing."""

@@ -12,7 +12,7 @@ from datacur.cli.options import format_option, output_option, usage_errors
 from datacur.cli.progress import RouteProgress
 from datacur.cli.shard_options import index_verb, shard_options
 from datacur.errors import PluginError
-from datacur.plugins import SCANNERS, only_builtins
+from datacur.plugins import SCANNERS
 
 
 @click.command("index")
@@ -32,10 +32,8 @@ def index_command(
     Re-running onto an existing manifest re-reads only the routes whose files changed; --shard
     indexes a share of the routes (datacur merge joins them), --slurm runs every share on SLURM."""
     verb = index_verb(**sharding)  # index_dataset, of a --shard; or index_on_slurm with --slurm
-    if only_builtins(SCANNERS):
-        # a few routes are read in this process (re-indexing after a collector added some): ~0.2 s
-        # less; with a third-party scanner installed, it may hand pyarrow pandas objects
-        pandas_probe.skip_pyarrow_pandas_probe()
+    # a few routes are read in this process (re-indexing after a collector added some): ~0.2 s less
+    pandas_probe.skip_unless_third_party(SCANNERS)
     with usage_errors("'--format'", PluginError), RouteProgress(quiet) as progress:
         summary = verb(roots, output=output, fmt=fmt, workers=workers, progress=progress)
     if not quiet:

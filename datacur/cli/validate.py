@@ -8,7 +8,7 @@ import click
 
 from datacur import pandas_probe
 from datacur.cli.options import format_option, output_option
-from datacur.plugins import SCANNERS, only_builtins
+from datacur.plugins import SCANNERS
 
 
 @click.command("validate")
@@ -35,8 +35,7 @@ def validate_command(
     """
     from datacur.validation.run import validate
 
-    if only_builtins(SCANNERS):  # a root is indexed, its few routes in this process: ~0.2 s less
-        pandas_probe.skip_pyarrow_pandas_probe()
+    pandas_probe.skip_unless_third_party(SCANNERS)  # a root's few routes are read here: ~0.2 s less
     result = validate(source, deep=deep, output=output, workers=workers, fmt=fmt)
     click.echo(result.to_json() if as_json else result.format())
     if strict and not result.problems.is_empty():

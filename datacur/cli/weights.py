@@ -11,7 +11,7 @@ from datacur import pandas_probe
 from datacur.cli.options import output_option, usage_errors
 from datacur.errors import PluginError
 from datacur.labels import SPEED_CLASSES, parse_speed_classes
-from datacur.plugins import ANALYZERS, only_builtins
+from datacur.plugins import ANALYZERS
 from datacur.weighting import DEFAULT_ANALYZERS, check_analyzers, weigh_manifest_file
 
 
@@ -43,6 +43,5 @@ def weights_command(manifest: Path, analyzers: tuple[str, ...], classes: str | N
         specs = check_analyzers(analyzers)
     with usage_errors("'--classes'", ValueError):
         speed_classes = SPEED_CLASSES if classes is None else parse_speed_classes(classes)
-    if only_builtins(ANALYZERS):  # a third-party analyzer may hand pyarrow pandas objects
-        pandas_probe.skip_pyarrow_pandas_probe()  # --write-column: ~0.2 s less
+    pandas_probe.skip_unless_third_party(ANALYZERS)  # --write-column: ~0.2 s less
     click.echo(weigh_manifest_file(manifest, analyzers=specs, classes=speed_classes, **options).format())
