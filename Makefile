@@ -9,11 +9,14 @@ DEMO   := demo
 
 install: $(STAMP)
 
+# datacur is byte-compiled as a wheel install would be: an editable install leaves that to the first
+# import, which writes nothing where PYTHONDONTWRITEBYTECODE is set (common in containers, and here).
 $(STAMP): pyproject.toml
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/python -m compileall -q datacur
 	touch $(STAMP)
 
 # The main job on an embedded default: synthesize a dataset, index, filter, weights, report.
