@@ -33,6 +33,7 @@ from datacur.manifest import (
 from datacur.params import Param, parse_spec
 from datacur.plugins import FILTERS, load_plugin, plugin_names
 from datacur.presets import PAPER, get_preset
+from datacur.wording import plural
 
 #: keep_reason of a kept row when no filter in the chain gives one.
 PASSED = "passed"
@@ -548,8 +549,10 @@ def empty_output_warning(
     if report.rows_in == 0:
         return f"{no_rows(source)}; wrote an empty manifest"
     if report.rows_out == 0:
-        written = f"all {report.rows_in:,} rows with kept = false" if keep_all else "an empty manifest"
-        return f"{source}: the filters kept none of the manifest's {report.rows_in:,} rows; wrote {written}"
+        written = (
+            f"all {plural(report.rows_in, 'row')} with kept = false" if keep_all else "an empty manifest"
+        )
+        return f"{source}: the filters kept none of the manifest's {plural(report.rows_in, 'row')}; wrote {written}"
     return None
 
 

@@ -42,6 +42,7 @@ from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text
 from datacur.scanners.worker import Job, Result, from_ipc, init_worker, run_chunk, scan_task
 from datacur.sharding import Shard
+from datacur.wording import plural
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -93,7 +94,7 @@ class IndexSummary:
         if not self.undecodable_names:
             return None
         return (
-            f"{self.undecodable_names:,} names in {self.undecodable_routes:,} routes are not valid UTF-8 "
+            f"{plural(self.undecodable_names, 'name')} in {plural(self.undecodable_routes, 'route')} are not valid UTF-8 "
             "(route folders, files in sensor folders); the manifest writes such bytes as \\xHH, "
             "datacur.disk_path(path) gives the path on disk (docs/manifest.md)"
         )
@@ -106,9 +107,9 @@ class IndexSummary:
         )
         shard = f" of shard {self.shard}" if self.shard else ""
         return (
-            f"indexed {self.routes:,} routes{shard}{reused}, {self.frames:,} frames "
+            f"indexed {plural(self.routes, 'route')}{shard}{reused}, {plural(self.frames, 'frame')} "
             f"({self.invalid_frames:,} invalid{': ' + kinds if kinds else ''}); "
-            f"{self.empty_routes:,} routes without frames, {self.route_errors:,} with route errors; "
+            f"{plural(self.empty_routes, 'route')} without frames, {self.route_errors:,} with route errors; "
             f"{self.seconds:.1f} s -> {self.output}{'' if self.rewritten else ' (nothing changed: not rewritten)'}"
         )
 

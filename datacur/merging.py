@@ -26,6 +26,7 @@ from datacur.manifest import ManifestWriter, check_replaceable, lineage_step, ne
 from datacur.route_rows import RouteKey, RouteRows
 from datacur.scanners.walk import disk_path, manifest_text
 from datacur.sharding import Shard
+from datacur.wording import plural
 
 #: Metadata keys every shard must share, with how a mismatch is described.
 SAME = (
@@ -63,7 +64,7 @@ class MergeSummary:
     def format(self) -> str:
         of = f" (shards of {self.shard_count})" if self.shard_count else ""
         return (
-            f"merged {self.inputs:,} manifests{of}: {self.routes:,} routes, {self.frames:,} frames; "
+            f"merged {plural(self.inputs, 'manifest')}{of}: {plural(self.routes, 'route')}, {plural(self.frames, 'frame')}; "
             f"{self.seconds:.1f} s -> {self.output}"
         )
 

@@ -20,6 +20,7 @@ from datacur.errors import ScanError
 from datacur.indexing import IndexSummary, Progress, default_output, index_dataset
 from datacur.merging import MergeSummary, merge_manifests
 from datacur.sharding import Shard
+from datacur.wording import plural
 
 #: The environment variable choosing submitit's executor: `slurm` (the default) or `local`
 #: (the array's tasks as local processes, to try a run without a cluster; the tests use it).
@@ -64,7 +65,7 @@ class SlurmIndexSummary:
         read = sum(summary.routes_read for summary in self.shards)
         reused = sum(summary.routes_reused for summary in self.shards)
         return (
-            f"{len(self.shards)} array tasks ({read:,} routes read, {reused:,} unchanged; "
+            f"{plural(len(self.shards), 'array task')} ({plural(read, 'route')} read, {reused:,} unchanged; "
             f"shards and logs in {self.folder}); {self.merge.format()}"
         )
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from datacur.errors import DatacurError, ManifestError
+from datacur.wording import plural
 
 if TYPE_CHECKING:
     import polars as pl
@@ -207,16 +208,18 @@ class OverlapResult:
 
     def format(self, limit: int = 20) -> str:
         lines = [
-            f"{self.a}: {self.routes[0]:,} routes, {self.frames[0]:,} frames",
-            f"{self.b}: {self.routes[1]:,} routes, {self.frames[1]:,} frames",
+            f"{self.a}: {plural(self.routes[0], 'route')}, {plural(self.frames[0], 'frame')}",
+            f"{self.b}: {plural(self.routes[1], 'route')}, {plural(self.frames[1], 'frame')}",
         ]
         if not self.overlaps:
             lines.append("no overlap: no route is in both manifests")
             return "\n".join(lines)
-        lines.append(f"overlap: {len(self.shared_routes):,} routes and {self.shared_frames:,} frames in both")
+        lines.append(
+            f"overlap: {plural(len(self.shared_routes), 'route')} and {plural(self.shared_frames, 'frame')} in both"
+        )
         lines += [f"  {route}" for route in self.shared_routes[:limit]]
         if len(self.shared_routes) > limit:
-            lines.append(f"  ... and {len(self.shared_routes) - limit:,} more routes")
+            lines.append(f"  ... and {plural(len(self.shared_routes) - limit, 'more route')}")
         return "\n".join(lines)
 
 

@@ -23,6 +23,7 @@ import polars as pl
 from datacur.errors import ManifestError
 from datacur.manifest import read_metadata, require_columns, require_rows
 from datacur.schema import REACTION_KINDS
+from datacur.wording import plural
 
 __all__ = [
     "COLUMNS",
@@ -245,8 +246,8 @@ class StyleResult:
         """A text table: one line per kind (and group), the distributions as p10 / p50 / p90."""
         share = self.reaction_frames / self.frames if self.frames else 0.0
         lines = [
-            f"expert style of {self.path}: {self.frames:,} frames, {self.reaction_frames:,} reacting "
-            f"({share:.1%}), {self.episodes.height:,} episodes",
+            f"expert style of {self.path}: {plural(self.frames, 'frame')}, {self.reaction_frames:,} reacting "
+            f"({share:.1%}), {plural(self.episodes.height, 'episode')}",
             f"distances in m and deceleration in m/s^2 as p10 / p50 / p90; stop = the ego halts (speed "
             f"drops below {STOP_SPEED} m/s); deceleration from speed at {self.fps:g} Hz; unseen = reaction frames "
             "whose object has 0 LiDAR points",

@@ -45,6 +45,7 @@ from datacur.manifest import (
 )
 from datacur.params import parse_spec
 from datacur.plugins import ANALYZERS, load_plugin
+from datacur.wording import plural
 
 #: Analyzers run when none are named.
 DEFAULT_ANALYZERS = (
@@ -404,7 +405,7 @@ class WeightsResult:
         lines = [format_weights(self.document), f"wrote {self.output}"]
         if self.column_output is not None:
             lines.append(
-                f"wrote {self.column_output} ({self.column_rows:,} rows with {', '.join(self.columns)})"
+                f"wrote {self.column_output} ({plural(self.column_rows, 'row')} with {', '.join(self.columns)})"
             )
         return "\n".join(lines)
 

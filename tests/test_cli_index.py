@@ -24,7 +24,7 @@ def test_index_writes_a_manifest_and_a_summary(dataset, tmp_path):
     out = tmp_path / "out" / "m.parquet"
     result = run("index", dataset, "-o", out, "--workers", "1")
     assert result.exit_code == 0, result.output
-    assert "indexed 1 routes, 3 frames (1 invalid: bad_gzip 1)" in result.output
+    assert "indexed 1 route, 3 frames (1 invalid: bad_gzip 1)" in result.output
     check_manifest(out)
     again = run("index", dataset, "-o", out, "--workers", "1")
     assert "(0 read, 1 unchanged)" in again.output
@@ -130,9 +130,9 @@ def test_names_that_are_not_utf8_are_warned_about_once(dataset, tmp_path):
             handle.write(b"x")
     result = run("index", dataset, "-o", tmp_path / "m.parquet", "--workers", "1")
     assert result.exit_code == 0, result.output
-    assert "indexed 1 routes, 3 frames" in result.stdout
+    assert "indexed 1 route, 3 frames" in result.stdout
     assert result.stderr.count("warning:") == 1
-    assert "2 names in 1 routes are not valid UTF-8" in result.stderr and "\\xHH" in result.stderr
+    assert "2 names in 1 route are not valid UTF-8" in result.stderr and "\\xHH" in result.stderr
 
 
 # --- --shard, --slurm --------------------------------------------------------------------------------
@@ -168,7 +168,7 @@ def test_shard_slurm_reads_the_array_variables(dataset, tmp_path):
         cli, ["index", str(dataset), "-o", str(tmp_path / "m.parquet"), "--shard", "slurm"], env=env
     )
     assert result.exit_code == 0, result.output
-    assert "indexed 1 routes of shard 0/1, 3 frames" in result.output
+    assert "indexed 1 route of shard 0/1, 3 frames" in result.output
 
 
 def test_a_killed_worker_exits_1_with_one_line(tmp_path):

@@ -36,7 +36,7 @@ def test_exit_1_with_overlap_lists_routes_and_frames(tmp_path):
     b = manifest(tmp_path, "b.parquet", [("Town13/r9", 3), ("r3", 1)])
     result = run(a, b)
     assert result.exit_code == 1, result.output
-    assert "1 routes and 3 frames in both" in result.output and "Town13/r9" in result.output
+    assert "1 route and 3 frames in both" in result.output and "Town13/r9" in result.output
     assert "error" not in result.output
 
 

@@ -67,7 +67,7 @@ def test_report_summary_format_is_the_printed_line():
         "wrote r.html (1.25 MB): 10,181 frames against 3,260 kept, 2 sections (Overview, Routes) in 2.0 s"
     )
     alone = ReportSummary(Path("r.html"), 2_000, 5, None, ["Overview"], 0.0)
-    assert alone.format() == "wrote r.html (0.00 MB): 5 frames, 1 sections (Overview) in 0.0 s"
+    assert alone.format() == "wrote r.html (0.00 MB): 5 frames, 1 section (Overview) in 0.0 s"
 
 
 def test_index_summary_warns_about_undecodable_names_only_when_there_are_some():

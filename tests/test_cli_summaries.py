@@ -1,4 +1,5 @@
-"""Every command's summary line writes counts with a thousands separator (10,181, not 10181)."""
+"""Every command's summary line writes counts with a thousands separator (10,181, not 10181), and
+the noun in the singular for one (1 route, not 1 routes)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from click.testing import CliRunner
 
 from datacur.cli import cli
 from datacur.indexing import IndexSummary
+from datacur.wording import plural
 
 
 def test_index_summary_separates_thousands_in_every_count():
@@ -47,4 +49,16 @@ def test_synth_summary_separates_thousands(tmp_path):
     ]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
-    assert result.output.startswith(f"wrote 1 routes, 1,200 frames, 0 faults to {out} in ")
+    assert result.output.startswith(f"wrote 1 route, 1,200 frames, 0 faults to {out} in ")
+
+
+def test_a_count_of_one_takes_the_singular():
+    assert [plural(n, "route") for n in (0, 1, 2, 1_200)] == [
+        "0 routes",
+        "1 route",
+        "2 routes",
+        "1,200 routes",
+    ]
+    assert plural(1, "array task") == "1 array task" and plural(3, "match", "matches") == "3 matches"
+    summary = IndexSummary(output=Path("m.parquet"), scanner="pdm-lite", routes=1, frames=1, empty_routes=1)
+    assert summary.format().startswith("indexed 1 route, 1 frame (0 invalid); 1 route without frames, ")

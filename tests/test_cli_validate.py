@@ -32,7 +32,7 @@ def test_a_clean_root_exits_0_also_with_strict(tmp_path):
     for flags in ((), ("--strict",)):
         result = run(str(root), *flags)
         assert result.exit_code == 0, result.output
-        assert f"validated {root}: 1 routes, 4 frames, 12 files (header check)" in result.output
+        assert f"validated {root}: 1 route, 4 frames, 12 files (header check)" in result.output
         assert "no problems found" in result.output
 
 

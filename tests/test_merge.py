@@ -49,7 +49,8 @@ def test_the_merged_manifest_equals_a_one_process_index(dataset, full, tmp_path,
     assert read_manifest(merged).equals(read_manifest(full), null_equal=True)
     assert read_metadata(merged)["routes"] == read_metadata(full)["routes"]
     assert summary.routes == 14 and summary.frames == read_manifest(full).height
-    assert summary.format().startswith(f"merged {count} manifests (shards of {count}): 14 routes")
+    manifests = "manifest" if count == 1 else "manifests"
+    assert summary.format().startswith(f"merged {count} {manifests} (shards of {count}): 14 routes")
     meta = read_metadata(merged)
     steps = [step["command"] for step in meta["lineage"]]
     assert steps == ["index"] * count + ["merge"] and "shard" not in meta

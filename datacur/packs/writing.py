@@ -33,6 +33,7 @@ from datacur.packs.layout import (
     pack_name,
     packable,
 )
+from datacur.wording import plural
 
 FORMATS = ("hdf5",)
 
@@ -52,7 +53,7 @@ class ExportSummary:
     def format(self) -> str:
         skipped = f"; not packed: {', '.join(self.skipped)}" if self.skipped else ""
         return (
-            f"packed {self.routes:,} routes, {self.frames:,} frames, {len(self.columns)} columns "
+            f"packed {plural(self.routes, 'route')}, {plural(self.frames, 'frame')}, {plural(len(self.columns), 'column')} "
             f"({self.bytes / 1e6:.2f} MB) in {self.seconds:.1f} s -> {self.output}/{INDEX_NAME}{skipped}"
         )
 

@@ -30,6 +30,7 @@ from datacur.report.html import page
 from datacur.report.presets_section import presets_section
 from datacur.report.style_section import expert_style_section
 from datacur.schema import INFRACTION_KINDS
+from datacur.wording import plural
 
 __all__ = ["ReportSummary", "default_output", "write_report"]
 
@@ -79,8 +80,8 @@ class ReportSummary:
         """The line `datacur report` prints when the report is written."""
         compared = f" against {self.compared_frames:,} kept" if self.compared_frames is not None else ""
         return (
-            f"wrote {self.path} ({self.bytes / 1e6:.2f} MB): {self.frames:,} frames{compared}, "
-            f"{len(self.sections)} sections ({', '.join(self.sections)}) in {self.seconds:.1f} s"
+            f"wrote {self.path} ({self.bytes / 1e6:.2f} MB): {plural(self.frames, 'frame')}{compared}, "
+            f"{plural(len(self.sections), 'section')} ({', '.join(self.sections)}) in {self.seconds:.1f} s"
         )
 
 

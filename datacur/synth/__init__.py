@@ -21,6 +21,7 @@ from datacur.synth.records import frame_records
 from datacur.synth.results import results_record
 from datacur.synth.routes import RouteSpec, plan_routes, simulate
 from datacur.synth.writing import ALL_FOLDERS, write_empty_route, write_results, write_route, write_strays
+from datacur.wording import plural
 
 __all__ = [
     "ALL_FOLDERS",
@@ -78,7 +79,7 @@ class SynthSummary:
     def format(self) -> str:
         """A one-line account, as `datacur synth` prints it."""
         return (
-            f"wrote {len(self.routes):,} routes, {self.frames:,} frames, {len(self.faults):,} faults "
+            f"wrote {plural(len(self.routes), 'route')}, {plural(self.frames, 'frame')}, {plural(len(self.faults), 'fault')} "
             f"to {self.root} in {self.seconds:.1f}s"
         )
 

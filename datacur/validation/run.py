@@ -40,6 +40,7 @@ from datacur.validation.routes import (
     route_error_problems,
     sensor_problems,
 )
+from datacur.wording import plural
 
 #: Files per worker task; a worker process per this many files at most (a dataset with fewer
 #: files is checked in this process: starting a worker costs more).
@@ -98,8 +99,8 @@ class ValidationResult:
         """The problem table (its first PRINTED_ROWS rows), then the summary per kind."""
         check = "deep check" if self.deep else "header check"
         lines = [
-            f"validated {self.source}: {self.routes:,} routes, {self.frames:,} frames, "
-            f"{self.files:,} files ({check}) in {self.seconds:.1f} s"
+            f"validated {self.source}: {plural(self.routes, 'route')}, {plural(self.frames, 'frame')}, "
+            f"{plural(self.files, 'file')} ({check}) in {self.seconds:.1f} s"
         ]
         if self.problems.is_empty():
             return "\n".join([*lines, "no problems found"])
