@@ -81,7 +81,7 @@ def test_index_summary_warns_about_undecodable_names_only_when_there_are_some():
 
 def test_summaries_are_frozen():
     summary = SynthSummary(Path("out"), 0, [], [])
-    assert summary.format() == "wrote 0 routes, 0 frames, 0 faults to out in 0.0s"
+    assert summary.format() == "wrote 0 routes, 0 frames, 0 faults to out in 0.0 s"
     for frozen in (summary, IndexSummary(Path("m"), "x"), ReportSummary(Path("r"), 0, 0, None)):
         with pytest.raises(AttributeError):
             frozen.seconds = 1.0

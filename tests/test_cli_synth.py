@@ -25,7 +25,7 @@ def test_writes_a_dataset_and_prints_one_line(tmp_path):
     assert result.exit_code == 0, result.output
     lines = result.output.strip().splitlines()
     assert len(lines) == 1
-    assert re.fullmatch(r"wrote 3 routes, [\d,]+ frames, \d+ faults to .+ in \d+\.\ds", lines[0])
+    assert re.fullmatch(r"wrote 3 routes, [\d,]+ frames, \d+ faults to .+ in \d+\.\d s", lines[0])
     assert len(_route_dirs(tmp_path / "out")) == 3
 
 

@@ -80,7 +80,7 @@ class SynthSummary:
         """A one-line account, as `datacur synth` prints it."""
         return (
             f"wrote {plural(len(self.routes), 'route')}, {plural(self.frames, 'frame')}, {plural(len(self.faults), 'fault')} "
-            f"to {self.root} in {self.seconds:.1f}s"
+            f"to {self.root} in {self.seconds:.1f} s"
         )
 
 
