@@ -192,6 +192,38 @@ def test_a_killed_worker_exits_1_with_one_line(tmp_path):
     assert list(tmp_path.glob("*.parquet")) == [] and list(tmp_path.glob(".*")) == []
 
 
+def test_a_write_that_fails_mid_stream_leaves_the_old_manifest(make_dataset, tmp_path):
+    """A real failed write: a re-index in a process that may not write files over 16 kB
+    (RLIMIT_FSIZE, SIGXFSZ ignored: the write fails with EFBIG, as on a full disk)."""
+    import resource
+    import shutil
+    import signal
+    import subprocess
+    import sys
+
+    root = make_dataset(routes=6, frames=(40, 40), sensors=())
+    out = tmp_path / "m.parquet"
+    assert run("index", root, "-o", out, "-q").exit_code == 0
+    before = out.read_bytes()
+    limit = 16 * 1024
+    assert len(before) > 2 * limit
+    shutil.rmtree(sorted(path for path in root.glob("*/*") if path.is_dir())[0])  # a route deleted
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    command = [sys.executable, "-m", "datacur", "index", str(root), "-o", str(out), "-q"]
+    failed = subprocess.run(command, capture_output=True, text=True, preexec_fn=small_files)
+    assert failed.returncode == 1, failed.stderr
+    assert failed.stderr.startswith(f"error: cannot write {out}:") and "File too large" in failed.stderr
+    assert failed.stderr.count("\n") == 1 and "Traceback" not in failed.stderr
+    assert out.read_bytes() == before  # the old manifest kept
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["m.parquet"]  # no temporary file left
+    assert subprocess.run(command, capture_output=True).returncode == 0  # without the limit, it is rewritten
+    assert out.read_bytes() != before
+
+
 @pytest.mark.skipif(not hasattr(__import__("signal"), "SIGUSR1"), reason="SIGUSR1 is POSIX")
 def test_sigusr1_prints_every_threads_stack_and_the_run_goes_on(make_dataset, tmp_path):
     import os
