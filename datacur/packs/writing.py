@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -16,7 +17,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from datacur._version import __version__
-from datacur.atomic import atomic_path, make_output_folder, write_bytes_atomically
+from datacur.atomic import make_output_folder, write_bytes_atomically
 from datacur.errors import OutputError
 from datacur.manifest import lineage_step, read_metadata, with_lineage
 from datacur.packs.layout import (
@@ -153,7 +154,10 @@ def _write_pack(
         if table[field.name].null_count:
             masks[field.name] = np.asarray(table[field.name].is_null().to_numpy(zero_copy_only=False))
     checkpoints = arrays.pop(CHECKPOINTS, None)
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as file:
+    # Built in memory (the core driver, no backing file) and written by Python: a failed write (a
+    # full disk) is then an OSError like any other, where HDF5 failing on a file of its own leaves
+    # objects that crash the interpreter at exit.
+    with h5py.File(path.name, "w", driver="core", backing_store=False) as file:
         frames = max(1, min(CHUNK_FRAMES, table.num_rows))
         options: dict[str, Any] = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
         labels = np.empty(table.num_rows, dtype=[(name, a.dtype, a.shape[1:]) for name, a in arrays.items()])
@@ -171,6 +175,52 @@ def _write_pack(
             file.create_dataset(NULLS, data=nulls, chunks=(frames,), **options)
         for key, value in attributes.items():
             file.attrs[key] = value
+        file.flush()
+        image = file.id.get_file_image()
+    write_bytes_atomically(image, path)
+
+
+def _write_packs(
+    table: pa.Table,
+    output: Path,
+    fields: list[pa.Field],
+    points: int,
+    schema: pa.Schema,
+    described: dict[str, Any],
+    infos: dict[Any, dict[str, Any]],
+    packs: list[dict[str, Any]],
+    names: list[str],
+) -> None:
+    """Write the pack of each route of `table`: its path is appended to `names` before the write, its
+    index entry to `packs` after it."""
+    for route, rows in _routes(table):
+        name = pack_name(route)
+        names.append(name)
+        attributes = {
+            PACK_ATTRIBUTE: PACK_SCHEMA_VERSION,
+            "route": route,
+            "frames": rows.num_rows,
+            "datacur_version": __version__,
+            "arrow_schema": encode_schema(schema),
+            "checkpoints_length": points,
+            "manifest": json.dumps(described, default=str),
+            "lineage": json.dumps(described["lineage"], default=str),
+            "route_info": json.dumps(infos.get(route, {"route": route}), default=str),
+        }
+        _write_pack(output / name, rows, fields, points, attributes)
+        packs.append({"route": route, "file": name, "frames": rows.num_rows})
+
+
+def _remove_packs(output: Path, names: list[str]) -> None:
+    """Remove the packs `names` (paths inside `output`) of a failed export into a new folder, and the
+    folders their writes created that are left empty, deepest first."""
+    folders: set[Path] = set()
+    for name in names:
+        (output / name).unlink(missing_ok=True)
+        folders.update(parent for parent in Path(name).parents if parent != Path("."))
+    for folder in sorted(folders, key=lambda path: len(path.parts), reverse=True):
+        with contextlib.suppress(OSError):  # not empty: it holds something this export did not write
+            (output / folder).rmdir()
 
 
 def export_packs(
@@ -210,24 +260,15 @@ def export_packs(
     )
     described = with_lineage({k: v for k, v in metadata.items() if k != "routes"}, step)
     infos = {info.get("route"): info for info in metadata.get("routes", [])}
-    packs = []
-    written = 0
-    for route, rows in _routes(table):
-        name = pack_name(route)
-        attributes = {
-            PACK_ATTRIBUTE: PACK_SCHEMA_VERSION,
-            "route": route,
-            "frames": rows.num_rows,
-            "datacur_version": __version__,
-            "arrow_schema": encode_schema(schema),
-            "checkpoints_length": points,
-            "manifest": json.dumps(described, default=str),
-            "lineage": json.dumps(described["lineage"], default=str),
-            "route_info": json.dumps(infos.get(route, {"route": route}), default=str),
-        }
-        _write_pack(output / name, rows, fields, points, attributes)
-        written += (output / name).stat().st_size
-        packs.append({"route": route, "file": name, "frames": rows.num_rows})
+    packs: list[dict[str, Any]] = []
+    names: list[str] = []
+    try:
+        _write_packs(table, output, fields, points, schema, described, infos, packs, names)
+    except BaseException:
+        if not (output / INDEX_NAME).exists():  # a new pack folder: left as empty as it was found
+            _remove_packs(output, names)
+        raise
+    written = sum((output / pack["file"]).stat().st_size for pack in packs)
     for stale in set(previous) - {pack["file"] for pack in packs}:
         if stale.endswith(SUFFIX) and (output / stale).is_file():
             (output / stale).unlink()
