@@ -131,3 +131,33 @@ def test_out_dir_that_is_a_file(tmp_path):  # an output problem, as for every co
     result = _run(str(target), "--routes", "1", *SMALL)
     assert result.exit_code == 1
     assert result.output.startswith(f"error: {target} is not an empty directory")
+
+
+def test_a_write_that_fails_exits_1_with_one_line_and_empties_the_folder(tmp_path):
+    """A real failed write: files over 1 kB fail (RLIMIT_FSIZE, SIGXFSZ ignored), as on a full
+    disk. The first write past the limit is short, not an error: it must not leave a truncated file
+    behind and exit 0."""
+    import resource
+    import signal
+    import subprocess
+    import sys
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1024, 1024))
+
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "datacur", "synth", str(out), "--routes", "2", "--seed", "1"]
+    failed = subprocess.run(command, capture_output=True, text=True, preexec_fn=small_files)
+    assert failed.returncode == 1, failed.stderr
+    assert re.fullmatch(
+        rf"error: cannot write {re.escape(str(out))}/\S+: File too large; \S+ was emptied again\n",
+        failed.stderr,
+    )
+    assert list(out.iterdir()) == []
+    assert subprocess.run(command, capture_output=True).returncode == 0  # the same command, no limit
+    reference = tmp_path / "reference"
+    assert _run(str(reference), "--routes", "2", "--seed", "1").exit_code == 0
+    files = sorted(path.relative_to(out) for path in out.rglob("*") if path.is_file())
+    assert files == sorted(path.relative_to(reference) for path in reference.rglob("*") if path.is_file())
+    assert all((out / name).read_bytes() == (reference / name).read_bytes() for name in files)

@@ -7,6 +7,7 @@ record. The same seed gives the same bytes. See docs/synthetic-data.md.
 
 from __future__ import annotations
 
+import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ import numpy as np
 
 from datacur.atomic import make_output_folder
 from datacur.errors import DatacurError, OutputError
-from datacur.synth.faults import FAULT_KINDS, Fault, plan_faults
+from datacur.synth.faults import FAULT_KINDS, Fault, FaultPlan, plan_faults
 from datacur.synth.records import frame_records
 from datacur.synth.results import results_record
 from datacur.synth.routes import RouteSpec, plan_routes, simulate
@@ -134,7 +135,8 @@ def synthesize(
     frames: (min, max) frames per route, drawn uniformly. sensors: folders to write besides
     measurements/ (default: all of ALL_FOLDERS). nested: fraction of routes placed one level deeper
     (`<root>/<set>/<Scenario>/<route>`). faults: inject the damage real collections have (see
-    datacur.synth.faults). `out_dir` must not exist or be empty, so datasets never mix.
+    datacur.synth.faults). `out_dir` must not exist or be empty, so datasets never mix; a write
+    that fails (OutputError naming the file) or an interrupt leaves it empty again.
     """
     started = time.perf_counter()
     folders = (
@@ -153,6 +155,27 @@ def synthesize(
 
     specs = plan_routes(np.random.default_rng(seed), routes, frames, nested)
     plan = plan_faults(np.random.default_rng([seed, 7]), [spec.frames for spec in specs], faults)
+    try:
+        written, injected, strays = _write_dataset(root, specs, plan, folders, seed)
+    except BaseException as error:
+        # out_dir was new or empty: a failed write (a full disk) or Ctrl-C leaves it empty again
+        for entry in list(root.iterdir()):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+        if isinstance(error, OSError):
+            raise OutputError(
+                f"cannot write {error.filename or root}: {error.strerror or error}; {root} was emptied again"
+            ) from None
+        raise
+    return SynthSummary(root, seed, written, injected, strays, time.perf_counter() - started)
+
+
+def _write_dataset(
+    root: Path, specs: list[RouteSpec], plan: FaultPlan, folders: tuple[str, ...], seed: int
+) -> tuple[list[SynthRoute], list[Fault], list[str]]:
+    """Write every route of `specs` (with its faults from `plan`) and the stray files under `root`."""
     written, injected = [], []
     for spec in specs:
         route_dir = root / spec.relative
@@ -177,7 +200,7 @@ def synthesize(
         written.append(_route(spec, status, on_disk))
     scenario_dirs = {(root / spec.relative).parent for spec in specs}
     strays = write_strays(root, list(scenario_dirs))
-    return SynthSummary(root, seed, written, injected, strays, time.perf_counter() - started)
+    return written, injected, strays
 
 
 def _route(spec: RouteSpec, status: str | None, on_disk: dict[str, list[int]]) -> SynthRoute:

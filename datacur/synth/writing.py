@@ -94,10 +94,16 @@ def broken_bytes(record: object, kind: str) -> bytes:
 
 
 def _write(path: str, data: bytes) -> None:
-    """Write a small file with bare system calls (about twice as fast as open() for tiny files)."""
+    """Write a small file with bare system calls (about twice as fast as open() for tiny files).
+    A short write (the disk or a file-size limit filling up) is continued, so that it ends in an
+    OSError rather than in a silently truncated file."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     try:
-        os.write(fd, data)
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view) :]
+    except OSError as error:  # os.write names no file
+        raise OSError(error.errno, error.strerror, path) from None
     finally:
         os.close(fd)
 
