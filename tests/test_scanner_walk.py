@@ -65,6 +65,44 @@ def test_find_folders_skips_hidden_folders(tmp_path):
     assert [os.path.relpath(p, tmp_path) for p in found] == [os.path.join("a", "route")]
 
 
+def test_find_folders_follows_links_but_not_round_in_a_loop(tmp_path):
+    """Links to folders are followed (a dataset put together from links), but not back into a
+    folder the path already passed through; a dangling link or a cycle of links is skipped."""
+    root, elsewhere = tmp_path / "data", tmp_path / "elsewhere"
+    (root / "Accident" / "r1").mkdir(parents=True)
+    (elsewhere / "r2").mkdir(parents=True)
+    (root / "Accident" / "up").symlink_to("..")  # a loop: data/Accident/up/Accident/up/...
+    (root / "Accident" / "top").symlink_to(root)  # another way back into the root
+    (root / "Linked").symlink_to(elsewhere)  # followed: its route is found
+    (root / "dangling").symlink_to(tmp_path / "nothing")
+    (root / "a").symlink_to("b")  # a cycle of links (ELOOP)
+    (root / "b").symlink_to("a")
+    found = find_folders(root, lambda path, names: os.path.basename(path).startswith("r"))
+    assert [os.path.relpath(p, root) for p in found] == [
+        os.path.join("Accident", "r1"),
+        os.path.join("Linked", "r2"),
+    ]
+
+
+def test_find_folders_skips_a_folder_it_cannot_stat_or_list(tmp_path, monkeypatch):
+    (tmp_path / "a" / "route").mkdir(parents=True)
+    (tmp_path / "b" / "route").mkdir(parents=True)
+    listdir, scandir = os.listdir, os.scandir
+
+    def failing(function):
+        def call(path):  # as a folder on a failing network mount does (EIO)
+            if os.fspath(path).endswith("b"):
+                raise OSError(5, "Input/output error", path)
+            return function(path)
+
+        return call
+
+    monkeypatch.setattr(os, "listdir", failing(listdir))
+    monkeypatch.setattr(os, "scandir", failing(scandir))
+    found = find_folders(tmp_path, lambda path, names: path.endswith("route"))
+    assert [os.path.relpath(p, tmp_path) for p in found] == [os.path.join("a", "route")]
+
+
 names_on_disk = st.binary(min_size=1, max_size=40).filter(lambda b: b"/" not in b and b"\0" not in b)
 
 

@@ -29,31 +29,52 @@ def find_folders(
     """Sorted paths of folders below `root` for which `is_match(path, child_names)` holds.
 
     Matching folders are not descended into. Hidden folders (`.git`, `.Trash`) and files are skipped.
-    `limit` stops after that many matches and `max_depth` bounds the depth (both for cheap detection).
+    Symbolic links to folders are followed, except into a folder the path already passed through (a
+    link to `..`, or a cycle of links): each folder's (device, inode) is kept along its path. A
+    folder that cannot be listed or stat-ed is skipped. `limit` stops after that many matches and
+    `max_depth` bounds the depth (both for cheap detection).
     """
     found: list[str] = []
-    pending = [(os.fspath(root), 1)]
+    start = os.fspath(root)
+    pending = [(start, 1, _identity(start))]
     while pending:
-        folder, depth = pending.pop()
+        folder, depth, ancestors = pending.pop()
         try:
             with os.scandir(folder) as entries:
-                subfolders = [
-                    e.path for e in entries if not e.name.startswith(".") and e.is_dir(follow_symlinks=True)
-                ]
-        except (PermissionError, FileNotFoundError, NotADirectoryError):
+                subfolders = [e.path for e in entries if not e.name.startswith(".") and _is_folder(e)]
+        except OSError:
             continue
         for path in subfolders:
             try:
                 names = set(os.listdir(path))
-            except (PermissionError, FileNotFoundError):
+            except OSError:
                 names = set()
             if is_match(path, names):
                 found.append(path)
                 if limit is not None and len(found) >= limit:
                     return sorted(found)
             elif max_depth is None or depth < max_depth:
-                pending.append((path, depth + 1))
+                identity = _identity(path)
+                if identity and not identity <= ancestors:
+                    pending.append((path, depth + 1, ancestors | identity))
     return sorted(found, key=lambda p: Path(p).parts)
+
+
+def _is_folder(entry: os.DirEntry[str]) -> bool:
+    """Whether `entry` is a folder or a link to one (False for a link that cannot be resolved)."""
+    try:
+        return entry.is_dir(follow_symlinks=True)
+    except OSError:  # a cycle of links (ELOOP), a folder it may not look into
+        return False
+
+
+def _identity(path: str) -> frozenset[tuple[int, int]]:
+    """{(device, inode)} of the folder at `path` (links followed); empty if it cannot be stat-ed."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return frozenset()
+    return frozenset({(stat.st_dev, stat.st_ino)})
 
 
 #: A sensor folder with more frame files than this has its size estimated from this many of them.
