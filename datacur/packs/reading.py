@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from collections import OrderedDict
 from functools import lru_cache
 from pathlib import Path
@@ -33,11 +34,22 @@ class PackError(DatacurError):
     """A file is not a datacur label pack, has another pack schema version, or cannot be read."""
 
 
+def _regular_file(path: str | os.PathLike[str]) -> bool:
+    """Whether `path` is a regular file (links followed); one that cannot be stat-ed (missing,
+    not allowed) counts as one, for HDF5's own message about it."""
+    try:
+        return stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return True
+
+
 def open_pack(path: str | os.PathLike[str], in_memory: bool = False) -> Any:
     """The pack at `path` as an open h5py File, checked: PackError naming the file otherwise.
     `in_memory` reads the whole file at once (HDF5's core driver): one read instead of one per object."""
     import h5py
 
+    if not _regular_file(path):  # HDF5 would wait on a FIFO for a writer
+        raise PackError(f"{path}: not a regular file")
     try:
         file = h5py.File(path, "r", **({"driver": "core", "backing_store": False} if in_memory else {}))
     except (OSError, ValueError) as error:

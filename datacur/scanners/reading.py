@@ -37,10 +37,16 @@ class FrameFileError(Exception):
         self.kind = kind
 
 
+#: How frame files are opened: O_NONBLOCK, so that a FIFO where a file should be reads as empty
+#: (an empty_file error) instead of blocking the index until a writer comes; regular files are
+#: read as without it.
+READ_FLAGS = os.O_RDONLY | os.O_NONBLOCK
+
+
 def read_file(path: str | os.PathLike[str], dir_fd: int | None = None) -> tuple[bytes, int, int]:
     """The bytes of a file, with its size and mtime (ns) as fstat saw them when it was opened
     (`path` relative to the open folder `dir_fd`, if given)."""
-    fd = os.open(path, os.O_RDONLY, dir_fd=dir_fd)
+    fd = os.open(path, READ_FLAGS, dir_fd=dir_fd)
     try:
         stat = os.fstat(fd)
         data = read_to_end(fd, stat.st_size + 1)  # one byte more than the size: it grew if filled
@@ -86,7 +92,7 @@ class Folder:
     def read(self, name: str) -> bytes:
         """The bytes of file `name`, read to its end without an fstat (about 40% cheaper than
         `read_file` for a 1 KB file: one open, one or two reads, one close)."""
-        fd = os.open(name, os.O_RDONLY, dir_fd=self._open_fd())
+        fd = os.open(name, READ_FLAGS, dir_fd=self._open_fd())
         try:
             return read_to_end(fd, READ_CHUNK)
         finally:

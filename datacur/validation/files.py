@@ -15,7 +15,7 @@ import struct
 import zlib
 from collections.abc import Callable, Sequence
 
-from datacur.scanners.reading import FrameFileError, decode_json, gunzip, read_to_end
+from datacur.scanners.reading import READ_FLAGS, FrameFileError, decode_json, gunzip, read_to_end
 from datacur.scanners.walk import disk_path
 
 #: File suffix -> the bytes every such file starts with (several: any of them).
@@ -62,7 +62,7 @@ def check_files(task: FileTask) -> list[FileProblem]:
                 problems.append((index, *problem))
         return problems
     magic = MAGIC.get(suffix, (b"",))
-    read, close, open_file, flags = os.read, os.close, os.open, os.O_RDONLY
+    read, close, open_file, flags = os.read, os.close, os.open, READ_FLAGS
     for index, text in enumerate(paths):
         path = disk_path(text) if "\\" in text else text
         try:
@@ -87,7 +87,7 @@ def check_files(task: FileTask) -> list[FileProblem]:
 def check_file(path: str, deep: bool = False) -> tuple[str, str] | None:
     """(kind, message) of what is wrong with the file at `path` (a path on disk), or None."""
     try:
-        fd = os.open(path, os.O_RDONLY)
+        fd = os.open(path, READ_FLAGS)
     except FileNotFoundError:
         return "missing_file", "file not found"
     except OSError as error:
