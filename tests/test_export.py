@@ -174,3 +174,29 @@ def test_export_refuses_a_folder_that_is_not_a_pack_folder_and_cleans_up_stale_p
     after = sorted(p.relative_to(tmp_path / "packs") for p in (tmp_path / "packs").rglob("*.h5"))
     routes = read_manifest(manifests["FILTERED"])["route"].unique().to_list()
     assert len(after) == len(routes) <= len(before)
+
+
+def test_an_export_that_fails_at_its_index_leaves_a_new_folder_empty_and_a_previous_export_readable(
+    manifests, tmp_path, monkeypatch
+):
+    from datacur.packs import writing
+
+    write = writing.write_bytes_atomically
+
+    def full_disk(data, path):
+        if path.name == "index.json":
+            raise OutputError(f"cannot write {path}: No space left on device")
+        return write(data, path)
+
+    monkeypatch.setattr(writing, "write_bytes_atomically", full_disk)
+    with pytest.raises(OutputError, match="No space left on device"):
+        export_packs(manifests["RAW"], tmp_path / "new")
+    assert list((tmp_path / "new").iterdir()) == []  # every pack and scenario folder removed
+    monkeypatch.setattr(writing, "write_bytes_atomically", write)
+    export_packs(manifests["RAW"], tmp_path / "old")
+    before = json.loads((tmp_path / "old" / "index.json").read_text())
+    monkeypatch.setattr(writing, "write_bytes_atomically", full_disk)
+    with pytest.raises(OutputError):
+        export_packs(manifests["FILTERED"], tmp_path / "old")
+    assert json.loads((tmp_path / "old" / "index.json").read_text()) == before  # still an export
+    assert all((tmp_path / "old" / pack["file"]).is_file() for pack in before["packs"])

@@ -264,26 +264,29 @@ def export_packs(
     names: list[str] = []
     try:
         _write_packs(table, output, fields, points, schema, described, infos, packs, names)
+        index = {
+            "datacur_packs": PACK_SCHEMA_VERSION,
+            "datacur_version": __version__,
+            "format": metadata.get("format"),
+            "fps": metadata.get("fps"),
+            "arrow_schema": encode_schema(schema),
+            "columns": [f.name for f in fields],
+            "checkpoints_length": points,
+            "lineage": described["lineage"],
+            "packs": packs,
+        }
+        write_bytes_atomically(json.dumps(index, indent=1, default=str).encode(), output / INDEX_NAME)
     except BaseException:
         if not (output / INDEX_NAME).exists():  # a new pack folder: left as empty as it was found
             _remove_packs(output, names)
         raise
-    written = sum((output / pack["file"]).stat().st_size for pack in packs)
+    # The packs of routes no longer in the manifest go once the new index no longer lists them: an
+    # index never lists a pack that is not there.
     for stale in set(previous) - {pack["file"] for pack in packs}:
         if stale.endswith(SUFFIX) and (output / stale).is_file():
-            (output / stale).unlink()
-    index = {
-        "datacur_packs": PACK_SCHEMA_VERSION,
-        "datacur_version": __version__,
-        "format": metadata.get("format"),
-        "fps": metadata.get("fps"),
-        "arrow_schema": encode_schema(schema),
-        "columns": [f.name for f in fields],
-        "checkpoints_length": points,
-        "lineage": described["lineage"],
-        "packs": packs,
-    }
-    write_bytes_atomically(json.dumps(index, indent=1, default=str).encode(), output / INDEX_NAME)
+            with contextlib.suppress(OSError):  # one that cannot be removed is listed nowhere
+                (output / stale).unlink()
+    written = sum((output / pack["file"]).stat().st_size for pack in packs)
     return ExportSummary(
         output,
         len(packs),
