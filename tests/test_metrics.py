@@ -269,7 +269,7 @@ def test_dataset_root(tmp_path):
     blocked = _route(result, "ParkingExit/Town12_Rep0_12_route2_01_01_00_00_00")
     assert blocked["km"] == pytest.approx(0.05) and blocked["is"] == pytest.approx(0.7)
     assert {row["town"]: row["routes"] for row in result.groups.to_dicts()} == {"Town12": 2, "Town13": 1}
-    assert any("1 routes without a results record" in note for note in result.notes)
+    assert any("1 route without a results record is left out" in note for note in result.notes)
 
 
 def test_a_folder_without_results_is_an_error(tmp_path):

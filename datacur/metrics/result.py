@@ -12,6 +12,7 @@ import polars as pl
 
 from datacur.metrics.scoring import FORMULAS, base_penalties
 from datacur.schema import INFRACTION_KINDS
+from datacur.wording import plural
 
 #: Columns of the per-route table left out of the JSON (the raw messages).
 _MESSAGE_COLUMNS = ("min_speed_messages", "outside_lanes_messages", "min_speed_used")
@@ -177,20 +178,32 @@ def _mismatch_lines(routes: pl.DataFrame, shown: int = 10) -> list[str]:
     return lines
 
 
+def _are(count: int) -> str:
+    return "is" if count == 1 else "are"
+
+
 def input_notes(routes: pl.DataFrame, counts: Counter[str], formula: str) -> list[str]:
     """What the reader and the formulas could not do, in words (one note per cause, with a count)."""
     notes = []
     if counts["no_results"]:
-        notes.append(f"{counts['no_results']} routes without a results record are left out")
+        notes.append(
+            f"{plural(counts['no_results'], 'route')} without a results record {_are(counts['no_results'])} left out"
+        )
     if counts["unreadable_results"]:
-        notes.append(f"{counts['unreadable_results']} unreadable results.json.gz files are left out")
+        notes.append(
+            f"{plural(counts['unreadable_results'], 'unreadable results.json.gz file')} "
+            f"{_are(counts['unreadable_results'])} left out"
+        )
     if counts["empty_checkpoints"]:
-        notes.append(f"{counts['empty_checkpoints']} checkpoint files hold no route records")
+        notes.append(
+            f"{plural(counts['empty_checkpoints'], 'checkpoint file')} "
+            f"{'holds' if counts['empty_checkpoints'] == 1 else 'hold'} no route records"
+        )
     no_length = routes.filter(pl.col("route_length").is_null()).height
     if no_length:
         notes.append(
-            f"{no_length} routes lack meta.route_length: km, per-km rates, I, DS^ and early termination "
-            "are null for them, and the pooled values leave them out"
+            f"{plural(no_length, 'route')} {'lacks' if no_length == 1 else 'lack'} meta.route_length: km, per-km "
+            "rates, I, DS^ and early termination are null for them, and the pooled values leave them out"
         )
     if counts["manifest_no_length"]:
         notes.append(
@@ -199,11 +212,11 @@ def input_notes(routes: pl.DataFrame, counts: Counter[str], formula: str) -> lis
         )
     zero = routes.filter(pl.col("km") == 0).height
     if zero:
-        notes.append(f"{zero} routes drove 0 km: I is undefined there (null)")
+        notes.append(f"{plural(zero, 'route')} drove 0 km: I is undefined there (null)")
     unknown = routes.filter(pl.col("is").is_null()).height
     if unknown:
         notes.append(
-            f"IS could not be recomputed for {unknown} routes (a min-speed or outside-lanes infraction "
+            f"IS could not be recomputed for {plural(unknown, 'route')} (a min-speed or outside-lanes infraction "
             "without its percentage, or an infractions entry that is not a list)"
         )
     if formula == "lb2.0" and routes.filter(~pl.col("min_speed_used")).height:
