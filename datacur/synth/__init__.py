@@ -7,6 +7,7 @@ record. The same seed gives the same bytes. See docs/synthetic-data.md.
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import time
 from collections.abc import Sequence
@@ -159,17 +160,30 @@ def synthesize(
         written, injected, strays = _write_dataset(root, specs, plan, folders, seed)
     except BaseException as error:
         # out_dir was new or empty: a failed write (a full disk) or Ctrl-C leaves it empty again
-        for entry in list(root.iterdir()):
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry)
-            else:
-                entry.unlink()
+        emptied = _empty(root)
         if isinstance(error, OSError):
+            after = (
+                f"{root} was emptied again" if emptied else f"remove what is left in {root} before a new run"
+            )
             raise OutputError(
-                f"cannot write {error.filename or root}: {error.strerror or error}; {root} was emptied again"
+                f"cannot write {error.filename or root}: {error.strerror or error}; {after}"
             ) from None
         raise
     return SynthSummary(root, seed, written, injected, strays, time.perf_counter() - started)
+
+
+def _empty(root: Path) -> bool:
+    """Remove everything in `root`, as far as it can be; whether `root` is empty now."""
+    with contextlib.suppress(OSError):
+        for entry in list(root.iterdir()):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
+    try:
+        return not any(root.iterdir())
+    except OSError:
+        return False
 
 
 def _write_dataset(
