@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from datacur.cli import COMMANDS
+from datacur.cli import COMMANDS, command_location
 from datacur.errors import DatacurError
 from datacur.indexing import IndexSummary
 from datacur.report import ReportSummary
@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def command(name: str):
-    module, function, _ = COMMANDS[name]
+    module, function = command_location(name)
     return getattr(importlib.import_module(module), function)
 
 
@@ -30,7 +30,7 @@ def test_the_output_option_is_dash_o_output(name):
 
 @pytest.mark.parametrize("name", list(COMMANDS))
 def test_each_command_module_is_well_under_60_lines(name):
-    path = ROOT / (COMMANDS[name][0].replace(".", "/") + ".py")
+    path = ROOT / (command_location(name)[0].replace(".", "/") + ".py")
     assert len(path.read_text().splitlines()) < 60, path
 
 
@@ -43,21 +43,21 @@ def test_the_command_list_imports_no_command():
     code = """
 import sys
 from click.testing import CliRunner
-from datacur.cli import COMMANDS, cli
+from datacur.cli import COMMANDS, cli, command_location
 result = CliRunner().invoke(cli, ["--help"])
 assert result.exit_code == 0, result.output
-for name, (_, _, summary) in COMMANDS.items():
+for name, summary in COMMANDS.items():
     assert f"  {name} " in result.output and summary in result.output, name
 heavy = [m for m in sys.modules if m.partition(".")[0] in ("polars", "pyarrow", "matplotlib", "numpy")]
 assert not heavy, heavy
-assert not {module for module, _, _ in COMMANDS.values()} & set(sys.modules)
+assert not {command_location(name)[0] for name in COMMANDS} & set(sys.modules)
 """
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
 def test_each_listed_line_is_short_and_a_sentence(name):
-    summary = COMMANDS[name][2]
+    summary = COMMANDS[name]
     assert summary.endswith(".") and len(f"  {name:<10}{summary}") <= 80, summary
 
 

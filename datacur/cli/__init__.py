@@ -16,55 +16,28 @@ from datacur._version import __version__
 from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.errors import DatacurError, damaged_parquet
 
-#: command name -> (module, function) of its click command, and the line `datacur --help` lists it
-#: with (so that listing the commands imports none of them: ~0.1 s instead of ~1 s).
+#: command name -> the line `datacur --help` lists it with (so that listing the commands imports
+#: none of them: ~0.1 s instead of ~1 s). Command NAME is `NAME_command` in `datacur.cli.NAME`.
 COMMANDS = {
-    "index": (
-        "datacur.cli.index",
-        "index_command",
-        "Scan route folders into a Parquet manifest, one row per frame.",
-    ),
-    "merge": (
-        "datacur.cli.merge",
-        "merge_command",
-        "Join the shard manifests of `index --shard I/N` into one.",
-    ),
-    "filter": (
-        "datacur.cli.filter",
-        "filter_command",
-        "Keep the frames to train on (the paper's recipe by default).",
-    ),
-    "presets": ("datacur.cli.presets", "presets_command", "List the named filter chains of other projects."),
-    "weights": (
-        "datacur.cli.weights",
-        "weights_command",
-        "Speed-class counts and class weights of a manifest.",
-    ),
-    "report": ("datacur.cli.report", "report_command", "Write a self-contained HTML report of a manifest."),
-    "synth": ("datacur.cli.synth", "synth_command", "Write a synthetic PDM-Lite dataset."),
-    "metrics": (
-        "datacur.cli.metrics",
-        "metrics_command",
-        "Route metrics (RC, IS, DS, km, I) of datasets or results.",
-    ),
-    "split": ("datacur.cli.split", "split_command", "Add a train / val split column; no route in both."),
-    "overlap": (
-        "datacur.cli.overlap",
-        "overlap_command",
-        "List the routes present in both of two manifests.",
-    ),
-    "style": ("datacur.cli.style", "style_command", "The expert's reactions per object kind."),
-    "export": (
-        "datacur.cli.export",
-        "export_command",
-        "Pack a manifest's labels into one HDF5 file per route.",
-    ),
-    "validate": (
-        "datacur.cli.validate",
-        "validate_command",
-        "Find broken files and route folders before training.",
-    ),
+    "index": "Scan route folders into a Parquet manifest, one row per frame.",
+    "merge": "Join the shard manifests of `index --shard I/N` into one.",
+    "filter": "Keep the frames to train on (the paper's recipe by default).",
+    "presets": "List the named filter chains of other projects.",
+    "weights": "Speed-class counts and class weights of a manifest.",
+    "report": "Write a self-contained HTML report of a manifest.",
+    "synth": "Write a synthetic PDM-Lite dataset.",
+    "metrics": "Route metrics (RC, IS, DS, km, I) of datasets or results.",
+    "split": "Add a train / val split column; no route in both.",
+    "overlap": "List the routes present in both of two manifests.",
+    "style": "The expert's reactions per object kind.",
+    "export": "Pack a manifest's labels into one HDF5 file per route.",
+    "validate": "Find broken files and route folders before training.",
 }
+
+
+def command_location(name: str) -> tuple[str, str]:
+    """(module, function) of the click command of `datacur NAME`."""
+    return f"datacur.cli.{name}", f"{name}_command"
 
 
 class _Group(click.Group):
@@ -76,13 +49,13 @@ class _Group(click.Group):
     def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name not in COMMANDS:
             return None
-        module, function, _ = COMMANDS[name]
+        module, function = command_location(name)
         command: click.Command = getattr(importlib.import_module(module), function)
         return command
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         with formatter.section("Commands"):
-            formatter.write_dl([(name, summary) for name, (_, _, summary) in COMMANDS.items()])
+            formatter.write_dl(list(COMMANDS.items()))
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
