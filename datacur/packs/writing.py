@@ -180,37 +180,6 @@ def _write_pack(
     write_bytes_atomically(image, path)
 
 
-def _write_packs(
-    table: pa.Table,
-    output: Path,
-    fields: list[pa.Field],
-    points: int,
-    schema: pa.Schema,
-    described: dict[str, Any],
-    infos: dict[Any, dict[str, Any]],
-    packs: list[dict[str, Any]],
-    names: list[str],
-) -> None:
-    """Write the pack of each route of `table`: its path is appended to `names` before the write, its
-    index entry to `packs` after it."""
-    for route, rows in _routes(table):
-        name = pack_name(route)
-        names.append(name)
-        attributes = {
-            PACK_ATTRIBUTE: PACK_SCHEMA_VERSION,
-            "route": route,
-            "frames": rows.num_rows,
-            "datacur_version": __version__,
-            "arrow_schema": encode_schema(schema),
-            "checkpoints_length": points,
-            "manifest": json.dumps(described, default=str),
-            "lineage": json.dumps(described["lineage"], default=str),
-            "route_info": json.dumps(infos.get(route, {"route": route}), default=str),
-        }
-        _write_pack(output / name, rows, fields, points, attributes)
-        packs.append({"route": route, "file": name, "frames": rows.num_rows})
-
-
 def _remove_packs(output: Path, names: list[str]) -> None:
     """Remove the packs `names` (paths inside `output`) of a failed export into a new folder, and the
     folders their writes created that are left empty, deepest first."""
@@ -260,16 +229,34 @@ def export_packs(
     )
     described = with_lineage({k: v for k, v in metadata.items() if k != "routes"}, step)
     infos = {info.get("route"): info for info in metadata.get("routes", [])}
+    shared = {  # the attributes every pack has
+        PACK_ATTRIBUTE: PACK_SCHEMA_VERSION,
+        "datacur_version": __version__,
+        "arrow_schema": encode_schema(schema),
+        "checkpoints_length": points,
+        "manifest": json.dumps(described, default=str),
+        "lineage": json.dumps(described["lineage"], default=str),
+    }
     packs: list[dict[str, Any]] = []
     names: list[str] = []
     try:
-        _write_packs(table, output, fields, points, schema, described, infos, packs, names)
+        for route, rows in _routes(table):
+            name = pack_name(route)
+            names.append(name)  # before the write: a failed one may have made its folder
+            attributes = {
+                **shared,
+                "route": route,
+                "frames": rows.num_rows,
+                "route_info": json.dumps(infos.get(route, {"route": route}), default=str),
+            }
+            _write_pack(output / name, rows, fields, points, attributes)
+            packs.append({"route": route, "file": name, "frames": rows.num_rows})
         index = {
             "datacur_packs": PACK_SCHEMA_VERSION,
             "datacur_version": __version__,
             "format": metadata.get("format"),
             "fps": metadata.get("fps"),
-            "arrow_schema": encode_schema(schema),
+            "arrow_schema": shared["arrow_schema"],
             "columns": [f.name for f in fields],
             "checkpoints_length": points,
             "lineage": described["lineage"],
