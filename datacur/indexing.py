@@ -8,41 +8,32 @@ output already is a manifest of the same roots and format, routes whose files di
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import multiprocessing
 import os
-import signal
 import time
-from collections.abc import Callable, Generator, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
-from multiprocessing import connection
 from pathlib import Path
 from typing import Any
 
-import pyarrow as pa
-import pyarrow.parquet as pq
-
 from datacur.errors import ManifestError, ScanError
-from datacur.manifest import (
+from datacur.manifest_metadata import (
+    METADATA_KEY,
     SCHEMA_VERSION,
-    ManifestWriter,
     check_replaceable,
-    lineage_step,
-    new_metadata,
-    read_metadata,
+    columns_as_written,
+    parse_metadata,
 )
 from datacur.params import parse_params, parse_spec
-from datacur.plugins import SCANNERS, load_plugin, plugin_names
-from datacur.route_rows import RouteRows
+from datacur.parquet_footer import Footer
+from datacur.plugins import SCANNERS, load_plugin, plugin_names, plugin_version
 from datacur.scanners import Scanner
 from datacur.scanners.walk import manifest_text
-from datacur.scanners.worker import Job, Result, from_ipc, init_worker, run_chunk, scan_task
 from datacur.sharding import Shard
 from datacur.wording import plural
+
+# pyarrow (with numpy) is imported only once a route is to be read or the manifest written: a
+# re-index that finds nothing changed does without it (0.40 -> 0.19 s; docs/performance.md).
 
 #: progress(routes_done, routes_total, frames_done)
 Progress = Callable[[int, int, int], None]
@@ -154,28 +145,29 @@ def configured_scanner(
     return configured, params if raw else {}
 
 
-def scanner_version(fmt: str) -> str | None:
-    """The version of the package that provides scanner `fmt` (datacur's own for the built-ins)."""
-    for entry in entry_points(group=SCANNERS):
-        if entry.name == fmt:
-            return entry.dist.version if entry.dist is not None else None
-    return None
-
-
 def _identity(metadata: dict[str, Any]) -> dict[str, Any]:
     """What must match for a manifest's routes to be reused: the dataset, the scanner, the shard."""
     keys = ("format", "roots", "scanner_version", "scanner_params", "shard")
     return {key: metadata.get(key) or None for key in keys}
 
 
-def _previous_manifest(output: Path, identity: dict[str, Any], schema: pa.Schema) -> dict[str, Any] | None:
-    """The metadata of `output` if it is a manifest of `identity` (the same roots, format, scanner
-    version and parameters, and shard) written by `datacur index` or `merge`, else None. A manifest of
-    another schema version is None: its rows are never copied, every route is read again."""
-    if not output.is_file():
+def _previous_manifest(
+    output: Path, footer: Footer | None, identity: dict[str, Any], scanner: Scanner
+) -> dict[str, Any] | None:
+    """The metadata of the manifest at `output` (whose footer is `footer`, None if there is none) if
+    it is a manifest of `identity` (the same roots, format, scanner version and parameters, and
+    shard) written by `datacur index` or `merge` with the scanner's columns, else None. A manifest
+    of another schema version is None: its rows are never copied, every route is read again.
+
+    Its columns are taken from its footer, without pyarrow, when the scanner's are fixed (a built-in
+    scanner without `configure`: its columns change only with datacur's version, the manifest's
+    `scanner_version`, which a test pins)
+    and the file's Parquet schema is the one recorded when it was written; else (a third-party or
+    configured scanner, a manifest written before the record) the Arrow schemas are compared."""
+    if footer is None:
         return None
     try:
-        metadata = read_metadata(output)
+        metadata = parse_metadata(output, footer.key_value.get(METADATA_KEY))
     except ManifestError:
         return None
     if metadata.get("schema_version") != SCHEMA_VERSION:
@@ -183,9 +175,18 @@ def _previous_manifest(output: Path, identity: dict[str, Any], schema: pa.Schema
     last = (metadata.get("lineage") or [{}])[-1]
     if last.get("command") not in ("index", "merge") or _identity(metadata) != _identity(identity):
         return None
-    if pq.read_schema(output).remove_metadata() != schema:
+    if _fixed_schema(scanner) and columns_as_written(footer):
+        return metadata
+    import pyarrow.parquet as pq
+
+    if pq.read_schema(output).remove_metadata() != scanner.schema():
         return None
     return metadata
+
+
+def _fixed_schema(scanner: Scanner) -> bool:
+    """A built-in scanner whose schema does not depend on its roots or parameters."""
+    return type(scanner).__module__.startswith("datacur.") and not hasattr(scanner, "configure")
 
 
 def _unchanged(scanner: Scanner, route_dir: str, old: dict[str, Any] | None) -> bool:
@@ -225,13 +226,12 @@ def index_dataset(
         if not Path(root).is_dir():
             raise ScanError(f"{manifest_text(root)}: not a folder")
     output = Path(output) if output is not None else default_output(absolute)
-    check_replaceable(output)  # before the scan, not after it
+    footer = check_replaceable(output)  # before the scan, not after it
     fmt, raw_params = parse_spec(fmt, "scanner")
     raw_params.update(scanner_params or {})
     if fmt == "auto":
         fmt = detect_format(Path(absolute[0]))
     scanner, params = configured_scanner(load_plugin(SCANNERS, fmt), raw_params, absolute)
-    schema = scanner.schema()
 
     # Paths as the manifest writes them (valid UTF-8, walk.manifest_text) key the routes; the
     # scanner gets the file-system paths.
@@ -256,11 +256,11 @@ def index_dataset(
     identity = {
         "format": fmt,
         "roots": root_texts,
-        "scanner_version": scanner_version(fmt),
+        "scanner_version": plugin_version(SCANNERS, fmt),
         "scanner_params": params,
         "shard": shard.to_json() if shard is not None else None,
     }
-    previous = _previous_manifest(output, identity, schema)
+    previous = _previous_manifest(output, footer, identity, scanner)
     old_routes = {(r.get("root"), r["route"]): r for r in (previous or {}).get("routes", [])}
     if type(scanner).__module__.startswith("datacur."):
         # A route indexed before the built-in scanners recorded `disk_bytes` is read again.
@@ -288,6 +288,13 @@ def index_dataset(
             **dataclasses.asdict(counts),
         )
 
+    # Something is read or written from here on: pyarrow, the worker pool.
+    from datacur.manifest import ManifestWriter, lineage_step, new_metadata
+    from datacur.pool import run_tasks
+    from datacur.route_rows import RouteRows
+    from datacur.scanners.worker import from_ipc, scan_task
+
+    schema = scanner.schema()
     jobs: list[tuple[Scanner, str, str, str | None]] = [
         (scanner, root, route_dir, None)
         for (root, route_dir, _), same in zip(routes, unchanged, strict=True)
@@ -297,7 +304,8 @@ def index_dataset(
     # A worker costs ~0.3-0.5 s to start, a route ~20 ms to read: a re-index that reads a handful of
     # routes reads them here, unless --workers asks otherwise.
     workers = max(1, min(workers or min(available_cores(), len(jobs) // 8), len(jobs)))
-    results = _run(jobs, workers)
+    builtin_scanner = type(scanner).__module__.startswith("datacur.")
+    results = run_tasks(scan_task, jobs, workers, builtin_scanner)
     old_rows = RouteRows(output) if any(unchanged) else None
     try:
         with ManifestWriter(output, schema) as writer:
@@ -362,182 +370,3 @@ def _count(summary: _Counts, info: dict[str, Any]) -> None:
     undecodable = info.get("undecodable_names") or 0
     summary.undecodable_names += undecodable
     summary.undecodable_routes += undecodable > 0
-
-
-@contextlib.contextmanager
-def _interrupts_held() -> Iterator[None]:
-    """Hold back Ctrl-C while worker processes are spawned; deliver it afterwards.
-
-    Workers are spawned from this thread with SIGINT blocked, and inherit the block through fork
-    and exec, so a Ctrl-C to the process group cannot kill one with a traceback while it is still
-    importing (before `init_worker` runs). In this process the signal may still arrive on
-    another thread (polars, arrow and tqdm threads do not block it); a recording handler keeps it
-    from raising in the middle of a spawn (which would leave a half-started worker), and it is
-    raised again once the pool is complete. The standard library's resource tracker unblocks
-    SIGINT when it starts, so it is started first.
-    """
-    import threading
-    from multiprocessing import resource_tracker
-
-    if (
-        not hasattr(signal, "pthread_sigmask")
-        or threading.current_thread() is not threading.main_thread()
-        or signal.getsignal(signal.SIGINT) is None  # a handler installed from C: leave it alone
-    ):
-        yield
-        return
-    resource_tracker.ensure_running()
-    held = []
-    previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
-    previous_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)  # a held signal is recorded here
-        signal.signal(signal.SIGINT, previous_handler)
-        if held:
-            signal.raise_signal(signal.SIGINT)
-
-
-def _run(
-    jobs: list[tuple[Scanner, str, str, str | None]], workers: int
-) -> Generator[tuple[str, bytes | None, dict[str, Any]], None, None]:
-    """Results of `scan_task` over `jobs`, in order; in this process when workers == 1."""
-    builtin_scanner = bool(jobs) and type(jobs[0][0]).__module__.startswith("datacur.")
-    return run_tasks(scan_task, jobs, workers, builtin_scanner)
-
-
-def run_tasks(
-    task: Callable[[Job], Result], jobs: Sequence[Job], workers: int, builtin: bool = True
-) -> Generator[Result, None, None]:
-    """Results of `task` over `jobs`, in order, from `workers` spawned worker processes (in this
-    process when workers == 1). Workers ignore Ctrl-C; the main process stops them. `builtin`:
-    the tasks run only datacur's own code, so the workers skip pyarrow's pandas probe.
-
-    A worker that dies (killed, out of memory) is a ScanError, not a hang: the executor notices a
-    worker process gone, where multiprocessing.Pool would quietly replace it and wait forever, and
-    _chunk_results catches the one death the executor misses (in the middle of sending a result).
-    Closing the generator early (an error, Ctrl-C) terminates the workers.
-    """
-    if workers == 1:
-        yield from map(task, jobs)
-        return
-    # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
-    context = multiprocessing.get_context("spawn")
-    executor: ProcessPoolExecutor | None = None
-    finished = False
-    try:
-        with _interrupts_held():  # the executor spawns its workers as the tasks are submitted
-            executor = ProcessPoolExecutor(
-                workers, mp_context=context, initializer=init_worker, initargs=(builtin,)
-            )
-            size = max(1, min(8, len(jobs) // (workers * 8)))
-            try:
-                chunks = [
-                    executor.submit(run_chunk, task, jobs[i : i + size]) for i in range(0, len(jobs), size)
-                ]
-            except (OSError, ValueError) as error:
-                # a worker died while the next was being started: the executor closed its pipes
-                # (OSError "handle is closed", or ValueError "bad value(s) in fds_to_keep" from the
-                # spawn, given a closed descriptor)
-                raise BrokenProcessPool(str(error)) from error
-        chunks.reverse()  # popped in order, so a chunk's results are let go once yielded
-        while chunks:
-            yield from _chunk_results(executor, chunks.pop())
-        finished = True
-    except BrokenProcessPool:
-        raise ScanError(
-            "a worker process died before finishing its routes (killed by a signal, or out of "
-            "memory?); nothing was written: an existing output is left as it was. Run again, "
-            "with fewer --workers if memory is short"
-        ) from None
-    finally:
-        if executor is not None:  # also after a Ctrl-C that was held back while the workers started
-            if finished:
-                executor.shutdown(wait=True)
-            else:
-                _stop_workers(executor)  # shuts the executor down too
-
-
-#: Seconds between looks at the workers while a result is awaited, and how long a worker may be
-#: gone before the pool counts as broken without the executor having noticed (see _chunk_results).
-WATCH_SECONDS = 0.25
-DEAD_WORKER_GRACE = 2.0
-
-
-def _chunk_results(executor: ProcessPoolExecutor, chunk: Future[list[Result]]) -> list[Result]:
-    """The results of one chunk, or BrokenProcessPool once a worker has been gone for
-    DEAD_WORKER_GRACE seconds with the executor still waiting.
-
-    The executor notices a dead worker by itself, except one killed (SIGKILL, the OOM killer) in
-    the middle of sending a result: its manager thread then waits for the rest of the message
-    forever (the other workers and this process hold the result pipe's write end, so it never
-    ends). Workers only exit when the pool is shut down, so one gone while results are awaited
-    means a broken pool; _stop_workers then ends the manager thread's wait.
-    """
-    gone_since: float | None = None
-    while True:
-        try:
-            return chunk.result(timeout=WATCH_SECONDS)
-        except TimeoutError:
-            pass
-        if not _a_worker_exited(executor):
-            gone_since = None
-        elif gone_since is None:
-            gone_since = time.monotonic()
-        elif time.monotonic() - gone_since > DEAD_WORKER_GRACE:
-            raise BrokenProcessPool("a worker process exited while its results were awaited")
-
-
-def _worker_processes(executor: ProcessPoolExecutor) -> list[Any]:
-    """The executor's worker processes (multiprocessing Process objects) started so far."""
-    return list((getattr(executor, "_processes", None) or {}).values())
-
-
-def _a_worker_exited(executor: ProcessPoolExecutor) -> bool:
-    """Has any of the executor's worker processes exited? (Their sentinels, which do not reap them.)"""
-    processes = _worker_processes(executor)
-    try:
-        return bool(processes) and bool(
-            connection.wait([process.sentinel for process in processes], timeout=0)
-        )
-    except (OSError, ValueError):  # a process object closed by the executor: gone
-        return True
-
-
-def _stop_workers(executor: ProcessPoolExecutor) -> None:
-    """Stop the executor's worker processes and shut it down (an error or Ctrl-C before all
-    results are in).
-
-    In this order: the executor is shut down without waiting and its manager thread given a moment
-    to cancel the queued tasks (CPython 3.11's broken-pool handling fails on a task cancelled
-    before, with a traceback); then the workers are terminated and reaped. A worker stopped in
-    the middle of sending a result leaves half a message in the result pipe, and the manager
-    thread would wait for the rest forever, since this process holds the pipe's write end too (a
-    Ctrl-C that never returned): closing that end turns the wait into an EOFError, which the
-    thread takes for a broken pool, and it ends.
-    """
-    processes = _worker_processes(executor)
-    manager = getattr(executor, "_executor_manager_thread", None)
-    result_queue = getattr(executor, "_result_queue", None)
-    executor.shutdown(wait=False, cancel_futures=True)
-    deadline = time.monotonic() + 1.0
-    while getattr(executor, "_cancel_pending_futures", False) and manager is not None and manager.is_alive():
-        if time.monotonic() > deadline:  # the thread is busy receiving a result
-            break
-        time.sleep(0.005)
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    for process in processes:
-        process.join(timeout=10)
-        if process.is_alive():  # workers do not ignore SIGTERM; in case one did
-            process.kill()
-            process.join()
-    writer = getattr(result_queue, "_writer", None)
-    if writer is not None:
-        writer.close()
-    if manager is not None:
-        manager.join()
-    if result_queue is not None:
-        result_queue.close()

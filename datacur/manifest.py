@@ -7,6 +7,7 @@ with plain pyarrow, polars or pandas; this module adds validation, atomic writes
 from __future__ import annotations
 
 import base64
+import io
 import json
 import os
 from collections.abc import Iterable, Sequence
@@ -19,19 +20,21 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from datacur._version import __version__
-from datacur.atomic import atomic_path, check_output_file
-from datacur.errors import ManifestError, OutputError
+from datacur.atomic import atomic_path
+from datacur.errors import ManifestError
+from datacur.manifest_metadata import METADATA_KEY as METADATA_KEY  # re-exported, as the rest
+from datacur.manifest_metadata import SCHEMA_DIGEST_KEY as SCHEMA_DIGEST_KEY
+from datacur.manifest_metadata import SCHEMA_VERSION as SCHEMA_VERSION
+from datacur.manifest_metadata import SUPPORTED_SCHEMA_VERSIONS as SUPPORTED_SCHEMA_VERSIONS
+from datacur.manifest_metadata import check_replaceable as check_replaceable
+from datacur.manifest_metadata import parse_metadata
+from datacur.parquet_footer import parse_footer
 from datacur.scanners.walk import disk_path  # noqa: F401  (re-exported: datacur.disk_path)
 from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exported)
 
 if TYPE_CHECKING:  # polars is imported where it is used: `datacur index` and its workers do without it
     import polars as pl
 
-#: Version 2: [x, y] points as float32 (version 1: float64; docs/manifest.md, "Schema versions").
-#: Version 1 manifests are read, and written as version 2.
-SCHEMA_VERSION = 2
-METADATA_KEY = b"datacur"
-SUPPORTED_SCHEMA_VERSIONS = frozenset({1, 2})
 #: The [x, y] point of schema version 1, which `upgrade_schema` turns into POINT.
 POINT_V1 = pa.list_(pa.float64(), 2)
 
@@ -145,24 +148,7 @@ def read_schema_and_metadata(path: str | os.PathLike[str]) -> tuple[pa.Schema, d
         raise ManifestError(
             f"{path}: not a Parquet file ({error}); give a manifest written by datacur index"
         ) from None
-    raw = (schema.metadata or {}).get(METADATA_KEY)
-    if raw is None:
-        raise ManifestError(
-            f"{path}: Parquet file without datacur metadata; create a manifest with `datacur index`"
-        )
-    try:
-        metadata: dict[str, Any] = json.loads(raw)
-    except ValueError:
-        raise ManifestError(
-            f"{path}: the datacur metadata is not valid JSON; re-create it with `datacur index`"
-        ) from None
-    version = metadata.get("schema_version")
-    if version not in SUPPORTED_SCHEMA_VERSIONS:
-        raise ManifestError(
-            f"{path}: manifest schema version {version!r} is not supported by datacur {__version__} "
-            f"(supported: {sorted(SUPPORTED_SCHEMA_VERSIONS)}); upgrade datacur or re-index"
-        )
-    return schema, metadata
+    return schema, parse_metadata(path, (schema.metadata or {}).get(METADATA_KEY))
 
 
 def scan_manifest(path: str | os.PathLike[str]) -> pl.LazyFrame:
@@ -270,25 +256,6 @@ def _encode_metadata(metadata: dict[str, Any]) -> bytes:
     return json.dumps(metadata, default=str, allow_nan=False).encode()
 
 
-def check_replaceable(output: Path) -> None:
-    """OutputError if `output` exists and is not a datacur manifest: a typo in -o must not destroy data;
-    and if it cannot become a file (an existing folder, a parent that is a file: check_output_file).
-
-    A manifest of another schema version may be replaced: re-indexing is how it is upgraded.
-    """
-    check_output_file(output, "manifest.parquet")
-    if not output.is_file():
-        return
-    try:
-        metadata = pq.read_schema(output).metadata or {}
-    except (pa.ArrowException, OSError):
-        metadata = {}
-    if METADATA_KEY not in metadata:
-        raise OutputError(
-            f"{output} exists and is not a datacur manifest; remove it or choose another output"
-        )
-
-
 class ManifestWriter:
     """Stream tables into a manifest atomically (datacur.atomic): nothing appears at `path` until the end.
 
@@ -324,15 +291,7 @@ class ManifestWriter:
         check_replaceable(self.path)
         tmp = self._target.__enter__()
         # The Arrow schema (which carries our metadata) is stored by hand at close, once the metadata is known.
-        dictionary = [f.name for f in self.schema if _dictionary_worthy(f)]
-        self._writer = pq.ParquetWriter(
-            tmp,
-            self.schema,
-            compression="zstd",
-            compression_level=ZSTD_LEVEL,
-            store_schema=False,
-            use_dictionary=dictionary,
-        )
+        self._writer = _parquet_writer(tmp, self.schema)
         self._thread = ThreadPoolExecutor(1, thread_name_prefix="manifest-writer")
         return self
 
@@ -389,7 +348,11 @@ class ManifestWriter:
                 encoded = _encode_metadata(upgrade_metadata(self.metadata))
                 arrow_schema = self.schema.with_metadata({METADATA_KEY: encoded}).serialize().to_pybytes()
                 self._parquet().add_key_value_metadata(
-                    {b"ARROW:schema": base64.b64encode(arrow_schema), METADATA_KEY: encoded}
+                    {
+                        b"ARROW:schema": base64.b64encode(arrow_schema),
+                        METADATA_KEY: encoded,
+                        SCHEMA_DIGEST_KEY: schema_digest(self.schema).encode(),
+                    }
                 )
             self._stop_thread()  # after an error: the row group in flight ends before the file is closed
             self._parquet().close()
@@ -398,6 +361,28 @@ class ManifestWriter:
             self._target.__exit__(type(error), error, error.__traceback__)
             raise
         self._target.__exit__(exc_type, exc, tb)
+
+
+def _parquet_writer(where: str | os.PathLike[str] | io.BytesIO, schema: pa.Schema) -> pq.ParquetWriter:
+    """The Parquet writer of ManifestWriter: zstd, dictionaries where values repeat, no stored schema."""
+    return pq.ParquetWriter(
+        where,
+        schema,
+        compression="zstd",
+        compression_level=ZSTD_LEVEL,
+        store_schema=False,
+        use_dictionary=[f.name for f in schema if _dictionary_worthy(f)],
+    )
+
+
+def schema_digest(schema: pa.Schema) -> str:
+    """The `schema_digest` (datacur.parquet_footer) of the Parquet schema ManifestWriter writes for
+    `schema`: that of an empty file written the same way (~1 ms), recorded under SCHEMA_DIGEST_KEY."""
+    buffer = io.BytesIO()
+    _parquet_writer(buffer, schema).close()
+    data = buffer.getvalue()
+    length = int.from_bytes(data[-8:-4], "little")
+    return parse_footer(data[-8 - length : -8]).schema_digest
 
 
 def write_manifest(

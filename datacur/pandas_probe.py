@@ -13,16 +13,21 @@ series, for one, comes out in microseconds).
 
 from __future__ import annotations
 
-import importlib.abc
+import importlib.util
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from importlib.machinery import ModuleSpec
 from types import ModuleType
+from typing import TYPE_CHECKING, Any, cast
 
-import pyarrow as pa
+if TYPE_CHECKING:
+    from importlib.abc import Loader
+
+# The finder and loader below are plain classes, not importlib.abc subclasses: importing
+# importlib.abc costs ~12 ms, a tenth of a re-index that finds nothing changed.
 
 
-class _NoPandas(importlib.abc.MetaPathFinder):
+class _NoPandas:
     def find_spec(
         self, name: str, path: Sequence[str] | None = None, target: ModuleType | None = None
     ) -> ModuleSpec | None:
@@ -37,6 +42,8 @@ def skip_pyarrow_pandas_probe() -> None:
     conversion (`Table.from_pandas`, `to_pandas`)."""
     if "pandas" in sys.modules:
         return
+    import pyarrow as pa
+
     finder = _NoPandas()
     sys.meta_path.insert(0, finder)
     try:
@@ -47,11 +54,58 @@ def skip_pyarrow_pandas_probe() -> None:
 
 def skip_unless_third_party(group: str) -> None:
     """`skip_pyarrow_pandas_probe()` unless a third-party plugin of `group` (e.g. a scanner, which
-    `datacur index` may run in its own process) is installed."""
+    `datacur index` may run in its own process) is installed; done once pyarrow is imported, if it
+    is not yet (a re-index that changes nothing never imports it: datacur.parquet_footer)."""
     from datacur.plugins import only_builtins
 
     if only_builtins(group):
-        skip_pyarrow_pandas_probe()
+        after_import("pyarrow", skip_pyarrow_pandas_probe)
+
+
+def after_import(name: str, action: Callable[[], None]) -> None:
+    """Run `action` now if the top-level module `name` is imported, else right after its import."""
+    if name in sys.modules:
+        action()
+    else:
+        sys.meta_path.insert(0, _AfterImport(name, action))
+
+
+class _AfterImport:
+    """Finds nothing itself: it wraps the loader of module `name`, as the other finders find it, so
+    that `action` runs once the module has executed; then it steps aside."""
+
+    def __init__(self, name: str, action: Callable[[], None]) -> None:
+        self.name = name
+        self.action = action
+
+    def find_spec(
+        self, name: str, path: Sequence[str] | None = None, target: ModuleType | None = None
+    ) -> ModuleSpec | None:
+        if name != self.name:
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.loader is not None:
+            spec.loader = cast("Loader", _ThenRun(spec.loader, self.action))
+        return spec
+
+
+class _ThenRun:
+    def __init__(self, loader: Any, action: Callable[[], None]) -> None:
+        self.loader = loader
+        self.action = action
+
+    def create_module(self, spec: ModuleSpec) -> ModuleType | None:
+        module: ModuleType | None = self.loader.create_module(spec)
+        return module
+
+    def exec_module(self, module: ModuleType) -> None:
+        self.loader.exec_module(module)
+        # the module as if imported without this wrapper (importlib.resources asks its loader)
+        module.__loader__ = self.loader
+        if module.__spec__ is not None:
+            module.__spec__.loader = self.loader
+        self.action()
 
 
 def skip_if_only_datacur(code: Iterable[object]) -> None:

@@ -14,12 +14,12 @@ the types a plugin is built from, each declaring its parameters with `Param` (da
 
 from __future__ import annotations
 
-import difflib
 import importlib
 from functools import cache
 from importlib.metadata import EntryPoint, entry_points
 from typing import TYPE_CHECKING, Any, Final, Literal, overload
 
+from datacur._version import __version__
 from datacur.errors import PluginError
 
 __all__ = [
@@ -97,6 +97,17 @@ def plugin_names(group: str) -> list[str]:
     return sorted(_entry_points(group))
 
 
+def plugin_version(group: str, name: str) -> str | None:
+    """The version of the package that provides plugin `name` of `group`: datacur's own for the
+    built-ins (read from no package metadata), None for an unknown name or one without a package."""
+    entry = _entry_points(group).get(name)
+    if entry is None:
+        return None
+    if entry.module.startswith("datacur."):
+        return __version__
+    return entry.dist.version if entry.dist is not None else None
+
+
 def only_builtins(group: str) -> bool:
     """True when every plugin registered in `group` is datacur's own (defined in a `datacur.`
     module), i.e. no third-party plugin of that group can run in this process."""
@@ -136,6 +147,8 @@ def unknown_plugin_message(group: str, name: str) -> str:
     """`unknown filter 'x'` plus the closest known name and the full list."""
     known = plugin_names(group)
     kind = _KIND.get(group, "plugin")
+    import difflib  # only for a name that is not found
+
     close = difflib.get_close_matches(name, known, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
     listing = ", ".join(known) if known else "none installed"

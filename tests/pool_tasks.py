@@ -1,4 +1,4 @@
-"""Tasks for tests that run datacur.indexing.run_tasks in real worker processes (spawned workers
+"""Tasks for tests that run datacur.pool.run_tasks in real worker processes (spawned workers
 import them by name, so they live in a module, not in a test)."""
 
 import struct

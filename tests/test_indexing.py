@@ -129,7 +129,7 @@ def test_ctrl_c_while_workers_start_is_held_and_raised_after(tmp_path):
     import threading
     import time
 
-    from datacur.indexing import _interrupts_held
+    from datacur.pool import _interrupts_held
 
     # Another thread that does not block SIGINT (as polars' and arrow's pools do) gets the signal.
     stop = threading.Event()
@@ -275,6 +275,92 @@ def test_an_unchanged_reindex_does_not_rewrite_the_manifest(dataset, tmp_path, s
     assert again.format().endswith("(nothing changed: not rewritten)")
     fingerprints = [route["fingerprint"] for route in routes_table(out)]
     assert all(f.startswith("settled:") for f in fingerprints) == settled
+
+
+def test_an_unchanged_reindex_runs_without_pyarrow(dataset, tmp_path):
+    """The no-op decision reads the footer in plain Python (datacur.parquet_footer): the CLI process
+    of a re-index that changes nothing never imports pyarrow or numpy (about half its time)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    settle(dataset)
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    code = f"""
+        import sys
+        from click.testing import CliRunner
+        from datacur.cli import cli
+        result = CliRunner().invoke(cli, ["index", {str(dataset)!r}, "-o", {str(out)!r}])
+        assert result.exit_code == 0, result.output
+        print(result.output.strip().endswith("(nothing changed: not rewritten)"))
+        print(sorted(name for name in ("pyarrow", "numpy", "polars", "msgspec") if name in sys.modules))
+    """
+    done = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("\n") == ["True", "[]", ""]
+
+
+def test_columns_rewritten_by_another_tool_are_seen_without_pyarrow(dataset, tmp_path):
+    """A manifest whose columns were rewritten by pyarrow with its metadata kept (a column dropped)
+    no longer matches the schema digest ManifestWriter recorded: every route is read again."""
+    import pyarrow.parquet as pq
+
+    settle(dataset)
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    table = pq.read_table(out)
+    pq.write_table(table.drop_columns(["steer"]), out)  # the datacur metadata goes along
+    assert read_metadata(out)["routes"]
+    again = index_dataset([dataset], out, workers=1)
+    assert (again.routes_read, again.routes_reused, again.rewritten) == (3, 0, True)
+    assert pq.read_table(out).equals(table)
+
+
+def test_a_scanner_whose_schema_is_not_fixed_is_compared_live(dataset, tmp_path):
+    """A third-party scanner (or a built-in one with `configure`) may change its columns without a
+    schema_version: its Arrow schema is compared with the manifest's, footer digest or not."""
+    import pyarrow as pa
+
+    from datacur.indexing import _previous_manifest
+    from datacur.manifest_metadata import check_replaceable
+    from datacur.scanners.pdm_lite import SCANNER, PdmLiteScanner
+
+    class Extended(PdmLiteScanner):
+        def schema(self) -> pa.Schema:
+            return super().schema().append(pa.field("extra", pa.int32()))
+
+    out = tmp_path / "m.parquet"
+    index_dataset([dataset], out, workers=1)
+    metadata = read_metadata(out)
+    identity = {key: metadata.get(key) for key in ("format", "roots", "scanner_version")}
+    footer = check_replaceable(out)
+    assert _previous_manifest(out, footer, identity, SCANNER) is not None
+    assert _previous_manifest(out, footer, identity, PdmLiteScanner()) is not None
+    assert _previous_manifest(out, footer, identity, Extended()) is None  # this test's module: not datacur's
+
+
+def test_fixed_scanner_columns_change_only_with_the_datacur_version():
+    """A re-index trusts a built-in scanner without `configure` to keep its columns while its
+    `scanner_version` (datacur's version) stays (datacur.indexing._fixed_schema). If this fails,
+    the columns changed: give datacur a new version (datacur/_version.py), so that re-indexes read
+    every route again, and pin that version's columns here."""
+    import hashlib
+
+    from datacur import __version__
+    from datacur.indexing import _fixed_schema
+    from datacur.plugins import SCANNERS, load_plugin, plugin_names
+
+    pinned = {
+        "0.1.0": {"bench2drive": "6fabdd5f727feb2a", "pdm-lite": "6fe81ed0254119fd"},
+    }
+    digests = {}
+    for name in plugin_names(SCANNERS):
+        scanner = load_plugin(SCANNERS, name)
+        if _fixed_schema(scanner):
+            columns = "\n".join(f"{f.name}: {f.type} {f.nullable}" for f in scanner.schema())
+            digests[name] = hashlib.sha256(columns.encode()).hexdigest()[:16]
+    assert digests == pinned.get(__version__), f"pin the columns of datacur {__version__}: {digests}"
 
 
 def _replace_file(path, data: bytes):
@@ -471,7 +557,7 @@ def test_a_worker_killed_while_sending_a_result_fails_the_run_instead_of_hanging
 
     from pool_tasks import quick_or_killed_while_sending
 
-    from datacur.indexing import run_tasks
+    from datacur.pool import run_tasks
 
     go = tmp_path / "go"
     outcome: list[object] = []
@@ -506,7 +592,7 @@ def test_stopping_the_pool_while_a_worker_sends_a_result_does_not_hang(tmp_path)
 
     from pool_tasks import quick_or_half_sent
 
-    from datacur.indexing import run_tasks
+    from datacur.pool import run_tasks
 
     marker = tmp_path / "half-sent"
     results = run_tasks(quick_or_half_sent, [(0, ""), (1, str(marker))], workers=2)

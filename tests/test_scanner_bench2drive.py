@@ -11,7 +11,8 @@ from conftest import check_manifest
 
 from datacur.indexing import detect_format, index_dataset
 from datacur.manifest import read_manifest
-from datacur.scanners.bench2drive import SCANNER, derive_labels
+from datacur.scanners.bench2drive import SCANNER
+from datacur.scanners.bench2drive_scan import derive_labels
 
 SAMPLE = Path(__file__).resolve().parent / "data" / "bench2drive" / "anno_real_frame_excerpt.json"
 CLIP = "Accident_Town03_Route156_Weather0"

@@ -408,7 +408,7 @@ def test_kind_of_each_type_id_family(tmp_path, type_id, kind):
 
 
 def test_every_type_id_family_in_the_samples_has_a_kind(tmp_path):
-    from datacur.scanners.pdm_lite import _type_kind
+    from datacur.scanners.pdm_lite_scan import _type_kind
 
     found = _sample_type_ids()
     assert found == {"vehicle.lincoln.mkz_2020"}  # the samples hold one family; the others above

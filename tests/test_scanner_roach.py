@@ -16,7 +16,7 @@ from datacur.cli import cli
 from datacur.errors import PluginError
 from datacur.indexing import detect_format, index_dataset
 from datacur.manifest import read_manifest
-from datacur.scanners.bench2drive import derive_labels
+from datacur.scanners.bench2drive_scan import derive_labels
 from datacur.scanners.roach import SCANNER, route_fields
 
 

@@ -2,9 +2,10 @@
 an index; `read_labels` / `PackReader` read one frame's labels back; the `hdf5` scanner
 (datacur.scanners.hdf5_pack) indexes a pack folder into a manifest again. h5py is imported on use.
 
-The writing half (`export_packs`, `ExportSummary`) is imported when first asked for: it needs
-pyarrow.compute (~70 ms of imports), which `datacur index` would otherwise pay on every run for
-loading the hdf5 scanner to detect a dataset's format.
+The reading and writing halves are imported when first asked for: the writing needs
+pyarrow.compute (~70 ms of imports), the reading pyarrow and numpy (~0.14 s), which `datacur index`
+would otherwise pay on every run for loading the hdf5 scanner to detect a dataset's format (a
+re-index that finds nothing changed imports neither: datacur.parquet_footer).
 """
 
 from __future__ import annotations
@@ -12,9 +13,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from datacur.packs.layout import INDEX_NAME, PACK_SCHEMA_VERSION, pack_name
-from datacur.packs.reading import PackError, PackReader, read_labels, read_pack
 
 if TYPE_CHECKING:
+    from datacur.packs.reading import PackError, PackReader, read_labels, read_pack
     from datacur.packs.writing import ExportSummary, export_packs
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
 ]
 
 _WRITING = ("ExportSummary", "export_packs")
+_READING = ("PackError", "PackReader", "read_labels", "read_pack")
 
 
 def __getattr__(name: str) -> object:
@@ -37,4 +39,8 @@ def __getattr__(name: str) -> object:
         from datacur.packs import writing
 
         return getattr(writing, name)
+    if name in _READING:
+        from datacur.packs import reading
+
+        return getattr(reading, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

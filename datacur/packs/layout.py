@@ -1,12 +1,15 @@
 """The label-pack layout (docs/hdf5.md): names, the schema version, which columns go in, and where
-a route's pack lives. Only pyarrow and the standard library, so scanners can import it cheaply."""
+a route's pack lives. Only the standard library at import (pyarrow in the functions that need it),
+so every scanner can import it cheaply (format detection loads them all)."""
 
 from __future__ import annotations
 
 import base64
+from typing import TYPE_CHECKING
 from urllib.parse import quote
 
-import pyarrow as pa
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 #: Version of the pack layout; a pack of another version is refused with a message.
 PACK_SCHEMA_VERSION = 2
@@ -34,6 +37,8 @@ CHUNK_FRAMES = 256
 def packable(field: pa.Field) -> bool:
     """Whether a manifest column goes into the packs: numeric, boolean, a fixed-size list of
     numbers or booleans, `checkpoints` (list of [x, y]), or one of PACKED_STRINGS."""
+    import pyarrow as pa
+
     kind = field.type
     if field.name == CHECKPOINTS:
         return bool(pa.types.is_list(kind) and pa.types.is_fixed_size_list(kind.value_type))
@@ -60,4 +65,6 @@ def encode_schema(schema: pa.Schema) -> str:
 
 
 def decode_schema(text: str) -> pa.Schema:
+    import pyarrow as pa
+
     return pa.ipc.read_schema(pa.py_buffer(base64.b64decode(text)))

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
-
-import pyarrow as pa
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from datacur.params import Param
+
+if TYPE_CHECKING:  # route discovery and fingerprints (a re-index that changes nothing) run without pyarrow
+    import pyarrow as pa
 
 
 @dataclass

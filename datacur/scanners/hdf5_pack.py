@@ -12,16 +12,15 @@ import copy
 import json
 import os
 from pathlib import Path
-from typing import Any
-
-import pyarrow as pa
+from typing import TYPE_CHECKING, Any
 
 from datacur.errors import ScanError
 from datacur.packs.layout import INDEX_NAME, SUFFIX, decode_schema
 from datacur.scanners import RouteScan, Scanner
-from datacur.scanners.columns import frame_counts
 from datacur.scanners.walk import manifest_text, undecodable_names
-from datacur.schema import base_fields
+
+if TYPE_CHECKING:  # format detection loads every scanner: this one imports pyarrow only to read packs
+    import pyarrow as pa
 
 
 def _index(root: Path) -> dict[str, Any] | None:
@@ -32,9 +31,14 @@ def _index(root: Path) -> dict[str, Any] | None:
     return document if isinstance(document, dict) and "datacur_packs" in document else None
 
 
-def pack_manifest_schema(packed: pa.Schema) -> pa.Schema:
+def pack_manifest_schema(packed: pa.Schema | None) -> pa.Schema:
     """The required columns (with the packed type where a required column was packed), then the
-    other packed columns in their exported order."""
+    other packed columns in their exported order (None: none packed)."""
+    import pyarrow as pa
+
+    from datacur.schema import base_fields
+
+    packed = packed if packed is not None else pa.schema([])
     fields = [packed.field(f.name) if f.name in packed.names else f for f in base_fields()]
     names = {f.name for f in fields}
     return pa.schema(fields + [f for f in packed if f.name not in names])
@@ -47,7 +51,7 @@ class Hdf5PackScanner(Scanner):
     fps = 0.0  # unknown until configured: the packs' source fps
 
     def __init__(self) -> None:
-        self.packed = pa.schema([])
+        self.packed: pa.Schema | None = None  # the packed columns, once configured
 
     def configure(self, params: dict[str, Any], roots: list[Path]) -> Hdf5PackScanner:
         """A copy with the packed columns' schema read from the roots' index.json (all the same)."""
@@ -85,7 +89,10 @@ class Hdf5PackScanner(Scanner):
         return f"{stat.st_size}:{stat.st_mtime_ns}"
 
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
+        import pyarrow as pa
+
         from datacur.packs.reading import PackError, read_pack
+        from datacur.scanners.columns import frame_counts
 
         relative = Path(route_dir).relative_to(root).as_posix()
         info: dict[str, Any] = {
@@ -101,7 +108,7 @@ class Hdf5PackScanner(Scanner):
         except PackError as error:
             info.update(frames=0, error=manifest_text(str(error)))
             return RouteScan(schema.empty_table(), info)
-        if packed.schema != self.packed:
+        if self.packed is None or packed.schema != self.packed:
             info.update(frames=0, error=manifest_text(f"{route_dir}: its columns differ from {INDEX_NAME}'s"))
             return RouteScan(schema.empty_table(), info)
         source = attributes.get("route_info") or {}

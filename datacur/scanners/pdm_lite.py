@@ -2,155 +2,48 @@
 
 A route folder is any folder holding a `measurements/` folder or a `results.json.gz`, or named like
 one (`<Town>_Rep<r>_...`, possibly `FAILED_`-prefixed), found at any depth below the root.
+
+This module is the layout: finding routes, fingerprinting them, and the sensor folders. It imports
+neither pyarrow nor msgspec, so a re-index that finds nothing changed runs without them; reading a
+route is datacur.scanners.pdm_lite_scan.
 """
 
 from __future__ import annotations
 
 import hashlib
-import math
-import operator
 import os
 import re
-from functools import lru_cache
 from pathlib import Path
-from typing import Any
-
-import msgspec
-import pyarrow as pa
+from typing import TYPE_CHECKING
 
 from datacur.scanners import RouteScan, Scanner
-from datacur.scanners.columns import build_table, frame_counts, points_array
 from datacur.scanners.fingerprints import folder_fingerprint
-from datacur.scanners.pdm_lite_schema import (
-    INFRACTION_KINDS,
-    MEASUREMENT_COLUMNS,
-    REACTION_FLAGS,
-    REACTION_KEYS,
-    REACTION_POINT_KINDS,
-    REACTION_TYPE_FAMILIES,
-    SENSOR_FOLDERS,
-    pdm_lite_schema,
+from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_from_names, list_names
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+#: Sensor folders of a route and the file suffix in each: (folder, suffix, path column).
+SENSOR_FOLDERS = (
+    ("measurements", ".json.gz", "measurements_path"),
+    ("boxes", ".json.gz", "boxes_path"),
+    ("rgb", ".jpg", "rgb_path"),
+    ("rgb_augmented", ".jpg", "rgb_augmented_path"),
+    ("semantics", ".png", "semantics_path"),
+    ("semantics_augmented", ".png", "semantics_augmented_path"),
+    ("depth", ".png", "depth_path"),
+    ("depth_augmented", ".png", "depth_augmented_path"),
+    ("bev_semantics", ".png", "bev_semantics_path"),
+    ("bev_semantics_augmented", ".png", "bev_semantics_augmented_path"),
+    ("lidar", ".laz", "lidar_path"),
 )
-from datacur.scanners.reading import Folder, FrameFileError, decode_gzip_json, read_gzip_json
-from datacur.scanners.walk import (
-    DETECT_DEPTH,
-    file_bytes,
-    find_folders,
-    frames_by_folder,
-    frames_from_names,
-    list_names,
-    manifest_text,
-    undecodable_names,
-)
-
-#: The measurement keys the manifest keeps. msgspec decodes only these and skips the rest
-#: (route_original, ego_matrix, ...) without building Python objects for them. The label keys are
-#: typed, so a frame whose labels have the wrong type fails to decode (kind bad_fields, with the
-#: key named); the other keys take any JSON value (a value of the wrong type becomes null later).
-#: The label keys are also the ones that must be finite numbers (kind non_finite otherwise); a NaN
-#: or infinity in another key is kept as it is (docs/manifest.md).
-LABEL_TYPES = {
-    "speed": float | None,
-    "target_speed": float | None,
-    "brake": bool | None,
-    "route": list[tuple[float, float]] | None,
-}
-KEPT_KEYS = (*LABEL_TYPES, "pos_global", *(key for key, _, _ in MEASUREMENT_COLUMNS), *REACTION_KEYS)
-Measurements = msgspec.defstruct(
-    "Measurements", [(key, LABEL_TYPES.get(key, Any), None) for key in KEPT_KEYS]
-)
-DECODE_MEASUREMENTS = msgspec.json.Decoder(Measurements).decode
-NO_MEASUREMENTS = Measurements()  # stands in for an invalid frame: every value None
-
-
-class BoxRef(msgspec.Struct):
-    """What the reaction columns need of an object in a boxes file; msgspec skips its other keys."""
-
-    id: Any = None
-    num_points: Any = None
-    distance: Any = None
-
-
-DECODE_BOXES = msgspec.json.Decoder(list[BoxRef]).decode
+SUFFIXES = {folder: suffix for folder, suffix, _ in SENSOR_FOLDERS}
 ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
-LABEL_KEYS = tuple(LABEL_TYPES)
 RESULTS = "results.json.gz"
 
 
 def _is_route_folder(path: str, names: set[str]) -> bool:
     return "measurements" in names or RESULTS in names or bool(ROUTE_NAME.match(os.path.basename(path)))
-
-
-def read_results(path: str) -> tuple[dict[str, Any], str | None]:
-    """Route-level fields from results.json.gz, and the error if it is missing or unreadable."""
-    try:
-        results = read_gzip_json(path)
-    except FrameFileError as error:
-        what = "no results.json.gz" if error.kind == "missing_file" else f"results.json.gz: {error}"
-        return {}, what
-    if not isinstance(results, dict):
-        return {}, "results.json.gz: not a JSON object"
-    scores = _object(results.get("scores"))
-    infractions = _object(results.get("infractions"))
-    counts = {kind: _count(infractions.get(kind)) for kind in INFRACTION_KINDS}
-    status = results.get("status")
-    meta = _object(results.get("meta"))
-    return {
-        "status": status if isinstance(status, str) else None,
-        "score": _number(scores.get("score_composed")),
-        "score_route": _number(scores.get("score_route")),
-        "score_penalty": _number(scores.get("score_penalty")),
-        "num_infractions": _integer(results.get("num_infractions")),
-        "infractions": counts,
-        "route_length": _number(meta.get("route_length")),  # metres; `datacur metrics` needs it for km
-    }, None
-
-
-def _object(value: object) -> dict[str, Any]:
-    """`value` if it is a JSON object, else an empty one."""
-    return value if isinstance(value, dict) else {}
-
-
-def _count(messages: object) -> int | None:
-    """Number of infraction messages; 0 when the list is absent, None when it is not a list."""
-    if messages is None:
-        return 0
-    return len(messages) if isinstance(messages, list) else None
-
-
-def _number(value: object) -> float | None:
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
-
-
-def _integer(value: object) -> int | None:
-    return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
-
-
-def _non_finite(value: object) -> bool:
-    """A NaN or infinite float, or a list of points ([x, y] lists) holding one."""
-    if isinstance(value, float):
-        return not math.isfinite(value)
-    if isinstance(value, list):
-        return any(
-            isinstance(c, float) and not math.isfinite(c) for p in value if isinstance(p, list) for c in p
-        )
-    return False
-
-
-def _finite_labels(document: object) -> Any:
-    """`decode_json`'s hook for a measurements document holding NaN or Infinity (parsed by Python's
-    json): FrameFileError non_finite naming the label keys that are not finite, else the struct."""
-    if isinstance(document, dict):
-        bad = [key for key in LABEL_KEYS if _non_finite(document.get(key))]
-        if bad:
-            raise FrameFileError("non_finite", f"non-finite number in {', '.join(bad)}")
-    return msgspec.convert(document, Measurements)
-
-
-def _label_problem(measurements: msgspec.Struct) -> str | None:
-    """Why decoded measurements cannot give labels (a label key is absent or null), or None."""
-    missing = [key for key in LABEL_KEYS if getattr(measurements, key) is None]
-    return f"missing key(s): {', '.join(missing)}" if missing else None
 
 
 class PdmLiteScanner(Scanner):
@@ -160,6 +53,8 @@ class PdmLiteScanner(Scanner):
     fps = 4.0
 
     def schema(self) -> pa.Schema:
+        from datacur.scanners.pdm_lite_schema import pdm_lite_schema
+
         return pdm_lite_schema()
 
     def detect(self, root: Path) -> bool:
@@ -179,170 +74,15 @@ class PdmLiteScanner(Scanner):
         stats = {name: _stat(f"{route_dir}/measurements/{name}") for name in files}
         return _fingerprint(listing, stats, _stat(f"{route_dir}/{RESULTS}"))
 
-    @staticmethod
-    def _read(
-        folder: Folder, file_name: str, stats: dict[str, tuple[int, int] | None], fresh: bool
-    ) -> tuple[Any, tuple[str, str] | None]:
-        """Decoded measurements of one frame (or NO_MEASUREMENTS) and its error; records its
-        (size, mtime) in `stats`: from an fstat for a `fresh` route (its fingerprint needs the
-        mtime), else the size read (mtime 0, unused) without the fstat."""
-        try:
-            if fresh:
-                raw, size, mtime = folder.read_stat(file_name)
-            else:
-                raw = folder.read(file_name)
-                size, mtime = len(raw), 0
-        except OSError as error:
-            stats[file_name] = None
-            kind = "missing_file" if isinstance(error, FileNotFoundError) else "unreadable"
-            return NO_MEASUREMENTS, (
-                kind,
-                f"measurements/{file_name}: cannot read: {error.strerror or error}",
-            )
-        stats[file_name] = (size, mtime)
-        try:
-            measurements = decode_gzip_json(raw, DECODE_MEASUREMENTS, _finite_labels)
-        except FrameFileError as error:
-            return NO_MEASUREMENTS, (error.kind, f"measurements/{file_name}: {error}")
-        problem = _label_problem(measurements)
-        if problem:
-            return NO_MEASUREMENTS, ("bad_fields", f"measurements/{file_name}: {problem}")
-        return measurements, None
-
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
-        relative = Path(route_dir).relative_to(root)
-        route = manifest_text(relative.as_posix())  # names that are not UTF-8 escaped (walk.py)
-        name = Path(route_dir).name
-        scenario = manifest_text(relative.parent.name) if relative.parent.name else None
-        match = ROUTE_NAME.match(name)
-        town = match.group("town") if match else None
-        repetition = int(match.group("repetition")) if match else None
+        from datacur.scanners.pdm_lite_scan import scan_route
 
-        settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))  # before the listing
-        listing = _listing(route_dir)
-        results_stat = _stat(f"{route_dir}/{RESULTS}")
-        sensors = frames_by_folder(listing, SUFFIXES)
-        frames = sorted(set().union(*sensors.values()))
-        results, results_error = read_results(os.path.join(route_dir, RESULTS))
-
-        measurement_files = sensors["measurements"]
-        stats: dict[str, tuple[int, int] | None] = {}  # name -> (size, mtime) as read, for the fingerprint
-        parsed: list[Any] = []  # NO_MEASUREMENTS for an invalid frame (a run-time struct type: Any)
-        errors: list[tuple[str, str] | None] = []
-        with Folder(f"{route_dir}/measurements") as folder:
-            for frame in frames:
-                file_name = measurement_files.get(frame)
-                if file_name is None:
-                    seen = [name for name, found in sensors.items() if frame in found]
-                    parsed.append(NO_MEASUREMENTS)
-                    errors.append(("missing_file", f"no measurements file (frame seen in {', '.join(seen)})"))
-                    continue
-                measurements, problem = self._read(folder, file_name, stats, fresh)
-                parsed.append(measurements)
-                errors.append(problem)
-        # A fresh route's from the stats taken as the files were read: a file changed meanwhile is
-        # read again next time (as is a settled route whose folders changed after `settled`).
-        fingerprint = _fingerprint(listing, dict(sorted(stats.items())), results_stat) if fresh else settled
-        disk_bytes = _disk_bytes(route_dir, sensors, stats, results_stat)
-
-        checkpoints = points_array([m.route for m in parsed], validated=True)
-        frame_columns = _frame_columns(parsed)
-        with Folder(f"{route_dir}/boxes") as boxes:
-            frame_columns |= _reactions(frame_columns, boxes, sensors["boxes"], frames)
-        route_values = {
-            "root": manifest_text(str(root)),
-            "route": route,
-            "scenario": scenario,
-            "town": town,
-            "repetition": repetition,
-            "route_status": results.get("status"),
-            "route_score": results.get("score"),
-            "route_completion": results.get("score_route"),
-            "route_penalty": results.get("score_penalty"),
-            "num_infractions": results.get("num_infractions"),
-            **{
-                f"infractions_{kind}": (results.get("infractions") or {}).get(kind)
-                for kind in INFRACTION_KINDS
-            },
-        }
-        paths = {
-            column: _paths(f"{route}/{folder}/", sensors[folder], frames)
-            for folder, _, column in SENSOR_FOLDERS
-        }
-        table = build_table(
-            self.schema(),
-            frames,
-            errors,
-            route_values,
-            paths,
-            {**frame_columns, "checkpoints": checkpoints},
-        )
-        route_error = results_error
-        if not frames:
-            route_error = "empty route folder" if not os.listdir(route_dir) else "no frames found"
-        info = {
-            "route": route,
-            "root": manifest_text(str(root)),
-            "scenario": scenario,
-            "town": town,
-            "repetition": repetition,
-            "failed_folder": name.startswith("FAILED_"),
-            "has_results": results_error is None,
-            **{
-                k: results.get(k)
-                for k in (
-                    "status",
-                    "score",
-                    "score_route",
-                    "score_penalty",
-                    "num_infractions",
-                    "route_length",
-                )
-            },
-            "infractions": results.get("infractions", {}),
-            **frame_counts(errors),
-            "error": route_error,
-            "fingerprint": fingerprint,
-            "disk_bytes": disk_bytes,
-            "undecodable_names": undecodable_names(list(relative.parts))
-            + sum(undecodable_names(names) for names in listing.values()),
-        }
-        return RouteScan(table, info)
-
-
-def _paths(prefix: str, names: dict[int, str], frames: list[int]) -> pa.Array:
-    """`prefix + name` of each frame's file, null where the folder lacks the frame."""
-    if len(names) == len(frames):  # the folder has every frame (the frames are the union of folders)
-        return pa.array([prefix + names[frame] for frame in frames], pa.string())
-    return pa.array(
-        [None if (name := names.get(frame)) is None else prefix + name for frame in frames], pa.string()
-    )
-
-
-SUFFIXES = {folder: suffix for folder, suffix, _ in SENSOR_FOLDERS}
+        return scan_route(self, root, route_dir)
 
 
 def _listing(route_dir: str | Path) -> dict[str, list[str]]:
     """The file names in each sensor folder of the route, sorted."""
     return {folder: sorted(list_names(f"{route_dir}/{folder}")) for folder, _, _ in SENSOR_FOLDERS}
-
-
-def _disk_bytes(
-    route_dir: str | Path,
-    sensors: dict[str, dict[int, str]],
-    stats: dict[str, tuple[int, int] | None],
-    results: tuple[int, int] | None,
-) -> int:
-    """Bytes of the route's frame files (every file a `*_path` column names) and its results.json.gz.
-
-    Measurements sizes come from the fstat taken as each file was read; the other folders' sizes
-    are `file_bytes` (exact up to 16 files, estimated from a sample of 16 in a larger folder).
-    """
-    total = sum(stat[0] for stat in stats.values() if stat is not None) + (results[0] if results else 0)
-    for folder, names in sensors.items():
-        if folder != "measurements":
-            total += file_bytes(f"{route_dir}/{folder}", names.values())
-    return total
 
 
 def _stat(path: str) -> tuple[int, int] | None:
@@ -369,101 +109,4 @@ def _fingerprint(
     return digest.hexdigest()
 
 
-_KEPT_VALUES = operator.attrgetter(*KEPT_KEYS)
-
-
-def _frame_columns(parsed: list[Any]) -> dict[str, list[Any]]:
-    """Per-frame columns from decoded measurements (NO_MEASUREMENTS for invalid frames).
-
-    One C-level attrgetter per frame and a zip to transpose: no Python loop per value.
-    """
-    values = (
-        dict(zip(KEPT_KEYS, map(list, zip(*map(_KEPT_VALUES, parsed), strict=True)), strict=True))
-        if parsed
-        else {key: [] for key in KEPT_KEYS}
-    )
-    positions = [p if isinstance(p, list) and len(p) == 2 else (None, None) for p in values.pop("pos_global")]
-    values.pop("route")  # the checkpoints column is built apart (points_array)
-    columns = {"x": [p[0] for p in positions], "y": [p[1] for p in positions]}
-    for key, name, _ in MEASUREMENT_COLUMNS:
-        columns[name] = values.pop(key)
-    return {**values, **columns}
-
-
 SCANNER = PdmLiteScanner()
-
-
-@lru_cache(maxsize=1024)
-def _type_kind(type_id: str) -> str | None:
-    """The reaction kind of a CARLA type id (REACTION_TYPE_FAMILIES), None for another family."""
-    return next((kind for prefix, kind in REACTION_TYPE_FAMILIES if type_id.startswith(prefix)), None)
-
-
-def _object_id(value: object) -> int | None:
-    """A CARLA actor id: an integer, or a string of digits (as Bench2Drive writes ids); else None."""
-    if isinstance(value, int) and not isinstance(value, bool):
-        return value
-    return int(value) if isinstance(value, str) and value.isdigit() else None
-
-
-def _reactions(
-    columns: dict[str, list[Any]], boxes_folder: Folder, boxes: dict[int, str], frames: list[int]
-) -> dict[str, list[Any]]:
-    """The reaction columns of a route (docs/manifest.md): kind, object id and distance from each
-    frame's measurements (popping the REACTION_KEYS only they use), and the object's LiDAR points
-    from the frame's boxes file, which is read only for a frame that reacts to an object (an id)
-    of a kind that has points (REACTION_POINT_KINDS).
-
-    The loop is the per-frame reading pass: type ids map to kinds through a cache, and most frames
-    (no reaction) cost a few comparisons.
-    """
-    inputs = {key: columns.pop(key) for key in REACTION_KEYS}
-    flags = [(columns[flag], kind, inputs[key] if key else None) for flag, kind, key in REACTION_FLAGS]
-    kinds: list[str | None] = []
-    ids: list[int | None] = []
-    distances: list[float | None] = []
-    points: list[int | None] = []
-    reacting = zip(
-        columns["speed_reduced_by_obj_type"],
-        inputs["speed_reduced_by_obj_id"],
-        columns["speed_reduced_by_obj_distance"],
-        strict=True,
-    )
-    for t, (type_id, object_id, distance) in enumerate(reacting):
-        kind = _type_kind(type_id) if isinstance(type_id, str) else None
-        if kind is None:  # no type id, or one of no known family: the hazard flags say
-            object_id = distance = None
-            for values, flag_kind, flag_ids in flags:
-                if values[t] is True:
-                    kind, object_id = flag_kind, flag_ids[t] if flag_ids is not None else None
-                    break
-        object_id = _object_id(object_id)
-        distance = _number(distance)
-        seen = None
-        if object_id is not None and kind in REACTION_POINT_KINDS and (name := boxes.get(frames[t])):
-            seen, box_distance = _box_points(boxes_folder, name, object_id)
-            distance = box_distance if distance is None else distance
-        kinds.append(kind)
-        ids.append(object_id)
-        distances.append(distance)
-        points.append(seen)
-    return {
-        "reaction_kind": kinds,
-        "reaction_object_id": ids,
-        "reaction_distance": distances,
-        "reaction_points": points,
-    }
-
-
-def _box_points(folder: Folder, name: str, object_id: int) -> tuple[int | None, float | None]:
-    """(num_points, distance) of object `object_id` in a boxes file; None for what is not there:
-    the id is not in the file, the file is missing or broken, or a value is not a number."""
-    try:
-        found = decode_gzip_json(folder.read(name), DECODE_BOXES)
-    except (OSError, FrameFileError):
-        return None, None
-    for box in found:
-        if box.id == object_id or (isinstance(box.id, str) and _object_id(box.id) == object_id):
-            points = _integer(box.num_points)
-            return (points if points is not None and points >= 0 else None), _number(box.distance)
-    return None, None

@@ -6,6 +6,7 @@ from functools import cache
 
 import pyarrow as pa
 
+from datacur.scanners.pdm_lite import SENSOR_FOLDERS  # the layout: re-exported with the columns
 from datacur.schema import INFRACTION_KINDS, POINT, base_fields
 
 __all__ = [
@@ -20,21 +21,6 @@ __all__ = [
     "SENSOR_FOLDERS",
     "pdm_lite_schema",
 ]
-
-#: Sensor folders of a route and the file suffix in each: (folder, suffix, path column).
-SENSOR_FOLDERS = (
-    ("measurements", ".json.gz", "measurements_path"),
-    ("boxes", ".json.gz", "boxes_path"),
-    ("rgb", ".jpg", "rgb_path"),
-    ("rgb_augmented", ".jpg", "rgb_augmented_path"),
-    ("semantics", ".png", "semantics_path"),
-    ("semantics_augmented", ".png", "semantics_augmented_path"),
-    ("depth", ".png", "depth_path"),
-    ("depth_augmented", ".png", "depth_augmented_path"),
-    ("bev_semantics", ".png", "bev_semantics_path"),
-    ("bev_semantics_augmented", ".png", "bev_semantics_augmented_path"),
-    ("lidar", ".laz", "lidar_path"),
-)
 
 #: Per-frame measurement keys copied as they are: (measurement key, column, arrow type).
 MEASUREMENT_COLUMNS = (

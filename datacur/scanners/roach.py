@@ -4,7 +4,7 @@ one `step_N` group per saved 10 Hz tick.
 One row per step group. Only the small datasets are read (a few numbers per step); the images are
 listed as paths inside the file (`expert/0000.h5#/step_N/obs/central_rgb/data`) and never read.
 Roach stores no target speed and no route points, so, as for Bench2Drive (the same
-`bench2drive.derive_labels`), they are derived from the episode's own future and flagged in the
+`bench2drive_scan.derive_labels`), they are derived from the episode's own future and flagged in the
 `derived_labels` column: the GNSS track is projected to metres (local equirectangular around the
 episode's first valid fix) into CARLA-like world coordinates, checkpoints are points on the future
 track in each step's ego frame (heading = the IMU compass), the target speed is the forward speed
@@ -27,7 +27,7 @@ import pyarrow as pa
 from datacur.errors import PluginError
 from datacur.params import Param
 from datacur.scanners import RouteScan, Scanner
-from datacur.scanners.bench2drive import derive_labels
+from datacur.scanners.bench2drive_scan import derive_labels
 from datacur.scanners.columns import build_table, frame_counts
 from datacur.scanners.walk import manifest_text, undecodable_names
 from datacur.schema import POINTS, base_fields

@@ -67,7 +67,7 @@ def init_worker(builtin_scanner: bool = False) -> None:
 
 
 def run_chunk(task: Callable[[Job], Result], jobs: Sequence[Job]) -> list[Result]:
-    """`task` over a chunk of jobs: what run_tasks (datacur.indexing) submits to a worker, one result
+    """`task` over a chunk of jobs: what run_tasks (datacur.pool) submits to a worker, one result
     message per chunk. Here, not there, so that workers need not import the indexing module."""
     return [task(job) for job in jobs]
 

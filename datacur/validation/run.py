@@ -28,8 +28,9 @@ from datacur._version import __version__
 from datacur.atomic import atomic_path, check_output_file
 from datacur.contract import check_manifest
 from datacur.errors import DatacurError, ManifestError, OutputError
-from datacur.indexing import available_cores, index_dataset, run_tasks
+from datacur.indexing import available_cores, index_dataset
 from datacur.manifest import path_expr, read_metadata
+from datacur.pool import run_tasks
 from datacur.validation import PROBLEM_COLUMNS, PROBLEM_KINDS
 from datacur.validation.files import FileTask, check_files
 from datacur.validation.routes import (
