@@ -175,3 +175,28 @@ def test_file_bytes_of_equal_files_is_exact_and_a_missing_folder_is_zero(tmp_pat
     assert file_bytes(str(tmp_path / "lidar"), names) == 77 * 500
     assert file_bytes(str(tmp_path / "nothing"), names) == 0
     assert file_bytes(str(tmp_path / "lidar"), []) == 0
+
+
+def test_a_folder_is_listed_only_when_the_matcher_looks_at_its_names(tmp_path, monkeypatch):
+    """find_folders hands the matcher a lazily listed set: the PDM-Lite and Bench2Drive matchers
+    decide by a route folder's own name first, so the routes of a usual tree are never listed."""
+    from datacur.scanners.pdm_lite import _is_route_folder
+
+    for route in ("S/Town12_Rep0_a", "S/Town13_Rep1_b", "T/odd_route"):
+        (tmp_path / route / "measurements").mkdir(parents=True)
+    listed = []
+    real = os.listdir
+    monkeypatch.setattr(os, "listdir", lambda path=".": listed.append(os.path.basename(path)) or real(path))
+    found = find_folders(tmp_path, _is_route_folder)
+    assert [os.path.relpath(path, tmp_path) for path in found] == [
+        "S/Town12_Rep0_a",
+        "S/Town13_Rep1_b",
+        "T/odd_route",
+    ]
+    assert sorted(listed) == [
+        "S",
+        "T",
+        "odd_route",
+    ]  # the scenario folders, and the one route not named like one
+    sizes = find_folders(tmp_path, lambda path, names: len(names) == 1 and "measurements" in set(names))
+    assert len(sizes) == 3  # the set of names also iterates and has a length

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+from collections.abc import Set
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -48,8 +49,9 @@ SENSOR_FOLDERS = (
 FINGERPRINT_FOLDERS = ("camera", *(folder for folder, _, _ in SENSOR_FOLDERS))
 
 
-def _is_clip(path: str, names: set[str]) -> bool:
-    return "anno" in names or bool(CLIP_NAME.match(os.path.basename(path)))
+def _is_clip(path: str, names: Set[str]) -> bool:
+    # the name first: a folder named like a clip is one without listing it (find_folders)
+    return bool(CLIP_NAME.match(os.path.basename(path))) or "anno" in names
 
 
 class Bench2DriveScanner(Scanner):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+from collections.abc import Set
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -42,8 +43,9 @@ ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetitio
 RESULTS = "results.json.gz"
 
 
-def _is_route_folder(path: str, names: set[str]) -> bool:
-    return "measurements" in names or RESULTS in names or bool(ROUTE_NAME.match(os.path.basename(path)))
+def _is_route_folder(path: str, names: Set[str]) -> bool:
+    # the name first: a folder named like a route is one without listing it (find_folders)
+    return bool(ROUTE_NAME.match(os.path.basename(path))) or "measurements" in names or RESULTS in names
 
 
 class PdmLiteScanner(Scanner):

@@ -7,7 +7,7 @@ import itertools
 import operator
 import os
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Set
 from functools import cache
 from pathlib import Path
 
@@ -22,13 +22,15 @@ DETECT_DEPTH = 4
 
 def find_folders(
     root: str | os.PathLike[str],
-    is_match: Callable[[str, set[str]], bool],
+    is_match: Callable[[str, Set[str]], bool],
     limit: int | None = None,
     max_depth: int | None = None,
 ) -> list[str]:
     """Sorted paths of folders below `root` for which `is_match(path, child_names)` holds.
 
-    Matching folders are not descended into. Hidden folders (`.git`, `.Trash`) and files are skipped.
+    `child_names` is a set of the names in the folder, listed only when `is_match` first looks at it:
+    a matcher that decides by the folder's own name first (`Town12_Rep0_...`) lists no route folder
+    (5,000 listings fewer on a 5,000-route root). Matching folders are not descended into. Hidden folders (`.git`, `.Trash`) and files are skipped.
     Symbolic links to folders are followed, except into a folder the path already passed through (a
     link to `..`, or a cycle of links): each folder's (device, inode) is kept along its path. A
     folder that cannot be listed or stat-ed is skipped. `limit` stops after that many matches and
@@ -45,11 +47,7 @@ def find_folders(
         except OSError:
             continue
         for path in subfolders:
-            try:
-                names = set(os.listdir(path))
-            except OSError:
-                names = set()
-            if is_match(path, names):
+            if is_match(path, _Names(path)):
                 found.append(path)
                 if limit is not None and len(found) >= limit:
                     return sorted(found)
@@ -58,6 +56,33 @@ def find_folders(
                 if identity and not identity <= ancestors:
                     pending.append((path, depth + 1, ancestors | identity))
     return sorted(found, key=lambda p: Path(p).parts)
+
+
+class _Names(Set[str]):
+    """The names in the folder at `path` (none if it cannot be listed), listed on first use."""
+
+    __slots__ = ("_names", "path")
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self._names: set[str] | None = None
+
+    def _listed(self) -> set[str]:
+        if self._names is None:
+            try:
+                self._names = set(os.listdir(self.path))
+            except OSError:
+                self._names = set()
+        return self._names
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._listed()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._listed())
+
+    def __len__(self) -> int:
+        return len(self._listed())
 
 
 def _is_folder(entry: os.DirEntry[str]) -> bool:
