@@ -91,6 +91,8 @@ class _AfterImport:
 
 
 class _ThenRun:
+    """A loader that runs `loader`, then `action`."""
+
     def __init__(self, loader: Any, action: Callable[[], None]) -> None:
         self.loader = loader
         self.action = action

@@ -145,10 +145,10 @@ def load_plugin(group: Group, name: str) -> Scanner | Filter | Analyzer:
 
 def unknown_plugin_message(group: str, name: str) -> str:
     """`unknown filter 'x'` plus the closest known name and the full list."""
+    import difflib  # here, not at the top: only a name that is not found needs it
+
     known = plugin_names(group)
     kind = _KIND.get(group, "plugin")
-    import difflib  # only for a name that is not found
-
     close = difflib.get_close_matches(name, known, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
     listing = ", ".join(known) if known else "none installed"

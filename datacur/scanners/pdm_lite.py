@@ -71,10 +71,10 @@ class PdmLiteScanner(Scanner):
         settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))
         if not fresh:
             return settled
-        listing = _listing(route_dir)
+        listing = sensor_listing(route_dir)
         files = sorted(frames_from_names(listing["measurements"], ".json.gz").values())
-        stats = {name: _stat(f"{route_dir}/measurements/{name}") for name in files}
-        return _fingerprint(listing, stats, _stat(f"{route_dir}/{RESULTS}"))
+        stats = {name: size_and_mtime(f"{route_dir}/measurements/{name}") for name in files}
+        return full_fingerprint(listing, stats, size_and_mtime(f"{route_dir}/{RESULTS}"))
 
     def scan_route(self, root: Path, route_dir: Path) -> RouteScan:
         from datacur.scanners.pdm_lite_scan import scan_route
@@ -82,12 +82,13 @@ class PdmLiteScanner(Scanner):
         return scan_route(self, root, route_dir)
 
 
-def _listing(route_dir: str | Path) -> dict[str, list[str]]:
+def sensor_listing(route_dir: str | Path) -> dict[str, list[str]]:
     """The file names in each sensor folder of the route, sorted."""
     return {folder: sorted(list_names(f"{route_dir}/{folder}")) for folder, _, _ in SENSOR_FOLDERS}
 
 
-def _stat(path: str) -> tuple[int, int] | None:
+def size_and_mtime(path: str) -> tuple[int, int] | None:
+    """(st_size, st_mtime_ns) of the file at `path`, None if it cannot be stat-ed."""
     try:
         stat = os.stat(path)
     except OSError:
@@ -95,7 +96,7 @@ def _stat(path: str) -> tuple[int, int] | None:
     return stat.st_size, stat.st_mtime_ns
 
 
-def _fingerprint(
+def full_fingerprint(
     listing: dict[str, list[str]], stats: dict[str, tuple[int, int] | None], results: tuple[int, int] | None
 ) -> str:
     """Changes when a frame file appears or disappears, or a measurements or the results file changes.

@@ -25,9 +25,9 @@ from datacur.scanners.pdm_lite import (
     SENSOR_FOLDERS,
     SUFFIXES,
     PdmLiteScanner,
-    _fingerprint,
-    _listing,
-    _stat,
+    full_fingerprint,
+    sensor_listing,
+    size_and_mtime,
 )
 from datacur.scanners.pdm_lite_schema import (
     INFRACTION_KINDS,
@@ -190,8 +190,8 @@ def scan_route(scanner: PdmLiteScanner, root: Path, route_dir: Path) -> RouteSca
     repetition = int(match.group("repetition")) if match else None
 
     settled, fresh = folder_fingerprint(route_dir, SUFFIXES, (RESULTS,))  # before the listing
-    listing = _listing(route_dir)
-    results_stat = _stat(f"{route_dir}/{RESULTS}")
+    listing = sensor_listing(route_dir)
+    results_stat = size_and_mtime(f"{route_dir}/{RESULTS}")
     sensors = frames_by_folder(listing, SUFFIXES)
     frames = sorted(set().union(*sensors.values()))
     results, results_error = read_results(os.path.join(route_dir, RESULTS))
@@ -213,7 +213,7 @@ def scan_route(scanner: PdmLiteScanner, root: Path, route_dir: Path) -> RouteSca
             errors.append(problem)
     # A fresh route's from the stats taken as the files were read: a file changed meanwhile is
     # read again next time (as is a settled route whose folders changed after `settled`).
-    fingerprint = _fingerprint(listing, dict(sorted(stats.items())), results_stat) if fresh else settled
+    fingerprint = full_fingerprint(listing, dict(sorted(stats.items())), results_stat) if fresh else settled
     disk_bytes = _disk_bytes(route_dir, sensors, stats, results_stat)
 
     checkpoints = points_array([m.route for m in parsed], validated=True)

@@ -30,11 +30,12 @@ def find_folders(
 
     `child_names` is a set of the names in the folder, listed only when `is_match` first looks at it:
     a matcher that decides by the folder's own name first (`Town12_Rep0_...`) lists no route folder
-    (5,000 listings fewer on a 5,000-route root). Matching folders are not descended into. Hidden folders (`.git`, `.Trash`) and files are skipped.
-    Symbolic links to folders are followed, except into a folder the path already passed through (a
-    link to `..`, or a cycle of links): each folder's (device, inode) is kept along its path. A
-    folder that cannot be listed or stat-ed is skipped. `limit` stops after that many matches and
-    `max_depth` bounds the depth (both for cheap detection).
+    (5,000 listings fewer on a 5,000-route root). Matching folders are not descended into. Hidden
+    folders (`.git`, `.Trash`) and files are skipped. Symbolic links to folders are followed, except
+    into a folder the path already passed through (a link to `..`, or a cycle of links): each
+    folder's (device, inode) is kept along its path. A folder that cannot be listed or stat-ed is
+    skipped. `limit` stops after that many matches and `max_depth` bounds the depth (both for cheap
+    detection).
     """
     found: list[str] = []
     start = os.fspath(root)
