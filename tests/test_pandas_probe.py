@@ -124,3 +124,28 @@ def test_index_keeps_the_probe_when_a_third_party_scanner_is_installed(tmp_path)
     env = {"PYTHONPATH": os.pathsep.join(filter(None, [str(plugin), os.environ.get("PYTHONPATH")]))}
     args = ["index", small_dataset(tmp_path), "-o", tmp_path / "m.parquet", "--format", "pdm-lite"]
     assert imports_pandas(args, env) == "True"
+
+
+def test_after_import_runs_once_the_module_has_executed():
+    """`after_import` (how index defers the skip until pyarrow is imported, if ever) runs the action
+    right after the module's import, leaves the module as imported without it, and steps aside."""
+    printed = run(
+        """
+        import sys
+        from datacur.pandas_probe import after_import
+        assert "colorsys" not in sys.modules
+        after_import("colorsys", lambda: print("ran", sys.modules["colorsys"].rgb_to_hsv(1, 0, 0)))
+        print("before")
+        import colorsys
+        print(type(colorsys.__loader__).__name__, type(colorsys.__spec__.loader).__name__)
+        print(any(type(finder).__name__ == "_AfterImport" for finder in sys.meta_path))
+        after_import("colorsys", lambda: print("at once"))
+        """
+    )
+    assert printed.splitlines() == [
+        "before",
+        "ran (0.0, 1.0, 1)",
+        "SourceFileLoader SourceFileLoader",
+        "False",
+        "at once",
+    ]
