@@ -161,9 +161,9 @@ def _previous_manifest(
 
     Its columns are taken from its footer, without pyarrow, when the scanner's are fixed (a built-in
     scanner without `configure`: its columns change only with datacur's version, the manifest's
-    `scanner_version`, which a test pins)
-    and the file's Parquet schema is the one recorded when it was written; else (a third-party or
-    configured scanner, a manifest written before the record) the Arrow schemas are compared."""
+    `scanner_version`, which a test pins) and the file's Parquet schema is the one recorded when it
+    was written; else (a third-party or configured scanner, a manifest written before the record)
+    the Arrow schemas are compared."""
     if footer is None:
         return None
     try:
