@@ -19,7 +19,7 @@ import numpy as np
 import polars as pl
 import pyarrow as pa
 
-from datacur.errors import PluginError, damaged_parquet
+from datacur.errors import OutputError, PluginError, damaged_parquet
 from datacur.filters.base import Filter, FilterResult
 from datacur.manifest import (
     check_replaceable,
@@ -275,6 +275,9 @@ class FilterReport:
     baseline_rows: int
     keep_reasons: dict[str, int]
     seed: int
+    #: what the filters said about the input ("label-change: 3,100 of ... have no frame t-1 ..."),
+    #: each prefixed with its filter's name; the decisions stand
+    warnings: tuple[str, ...] = ()
     #: how the chain was run, not what it decided (left out of ==): the input manifest's path when
     #: run on a file (filter_manifest_file), and whether every input row was written
     source: str | None = field(default=None, compare=False)
@@ -315,6 +318,7 @@ class FilterReport:
             "baseline_fraction": self.baseline_fraction,
             "epoch_factor": self.epoch_factor,
             "seed": self.seed,
+            "warnings": list(self.warnings),
         }
 
 
@@ -343,7 +347,12 @@ def filter_manifest(
     view = frame.select(view_columns(steps, frame.columns))
     results = [_apply(step, view, seed) for step in steps]
     decisions = _evaluate(frame, results, steps)
-    report = replace(_report(decisions, steps, seed), keep_all=keep_all)
+    warnings = tuple(
+        f"{step.name}: {result.warning}"
+        for step, result in zip(steps, results, strict=True)
+        if result.warning
+    )
+    report = replace(_report(decisions, steps, seed), warnings=warnings, keep_all=keep_all)
     columns = decisions.select("kept", "keep_reason", "drop_reason", "drop_rule")
     result = pl.concat([frame, columns], how="horizontal")
     if not keep_all:
@@ -463,7 +472,8 @@ def filter_manifest_file(
     keep_all: bool = False,
 ) -> FilterRun:
     """Filter the manifest at `path` into `output` (default: default_output(path)), atomically,
-    with a `filter` lineage step appended to the input's metadata. Nothing is written on error.
+    with a `filter` lineage step appended to the input's metadata. Nothing is written on error;
+    OutputError when `output` is the input itself and not `keep_all` (the other rows would be lost).
     Returns a FilterRun: (path written, report); `.format()` is what `datacur filter` prints.
 
     Only the columns the filters read are loaded to decide; the output is then one streaming
@@ -475,6 +485,11 @@ def filter_manifest_file(
     target = Path(output) if output is not None else default_output(path)
     check_replaceable(target)  # before the work; the write creates missing folders
     path = Path(path)
+    if not keep_all and target.exists() and path.exists() and os.path.samefile(target, path):
+        raise OutputError(
+            f"{target} is the input manifest: writing the kept rows over it would lose the others; "
+            "choose another output (or --keep-all, which keeps every row)"
+        )
     source, metadata = read_schema_and_metadata(path)
     names = source.names
     rows_of = f"{path}: the manifest's rows"  # what a decoding error (damaged_parquet) names
@@ -537,6 +552,12 @@ class FilterRun(NamedTuple):
     def warning(self) -> str | None:
         """empty_output_warning of the run: the output has no rows (still written), else None."""
         return empty_output_warning(self.report, self.report.source or self.path, self.report.keep_all)
+
+    @property
+    def warnings(self) -> list[str]:
+        """Everything `datacur filter` warns about, one line each: the filters' warnings about the
+        input (report.warnings), then the empty-output warning."""
+        return [*self.report.warnings, *([self.warning] if self.warning else [])]
 
 
 def empty_output_warning(

@@ -389,3 +389,33 @@ def test_a_damaged_manifest_exits_1_naming_it_and_writes_nothing(raw, tmp_path, 
     assert result.output.startswith(f"error: {bad}: the manifest's rows cannot be read (parquet: ")
     assert result.output.count("\n") == 1 and "the file is damaged" in result.output
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.parquet", "raw.parquet"]
+
+
+def test_filtering_a_filtered_manifest_warns_that_label_change_sees_gaps(raw, tmp_path):
+    once, twice = tmp_path / "once.parquet", tmp_path / "twice.parquet"
+    assert run(raw, "-o", once).exit_code == 0
+    result = run(once, "-o", twice)
+    assert result.exit_code == 0, result.output
+    [line] = result.stderr.splitlines()
+    assert line.startswith("warning: label-change: ") and "have no frame t-1 in the manifest" in line
+    assert line.endswith("run label-change on the indexed manifest")
+    step = read_metadata(twice)["lineage"][-1]
+    assert step["warnings"] == [line.removeprefix("warning: ")]
+    assert read_metadata(once)["lineage"][-1]["warnings"] == []
+
+
+def test_the_kept_rows_are_never_written_over_the_input(raw, tmp_path):
+    before, rows = raw.read_bytes(), read_manifest(raw).height
+    for same in (raw, tmp_path / "." / raw.name, tmp_path / "link.parquet"):
+        if same.name == "link.parquet":
+            same.symlink_to(raw)
+        result = run(raw, "-o", same)
+        assert result.exit_code == 1 and result.output == (
+            f"error: {same} is the input manifest: writing the kept rows over it would lose the "
+            "others; choose another output (or --keep-all, which keeps every row)\n"
+        )
+    assert raw.read_bytes() == before
+    result = run(raw, "-o", raw, "--keep-all")  # every row stays: marked in place
+    assert result.exit_code == 0, result.output
+    marked = read_manifest(raw)
+    assert marked.height == rows and 0 < marked["kept"].sum() < rows

@@ -479,3 +479,16 @@ def test_a_file_is_streamed_in_batches_to_the_same_result_as_in_memory(
     assert report == expected_report
     if chain == ["route-policy:policy=all"]:  # declares no columns: still every row
         assert report.rows_out == report.rows_in == read_manifest(path).height
+
+
+def test_a_filters_warning_is_reported_with_its_name_and_kept_in_the_report():
+    def wary(frame, params, seed):
+        return FilterResult(keep=pl.lit(True), reason="x", warning="the speeds look like km/h")
+
+    _, report = filter_manifest(
+        manifest(route_rows(frames=3)), ["valid", Step("wary", Filter("wary", "warns", wary), {})]
+    )
+    assert report.warnings == ("wary: the speeds look like km/h",)
+    assert report.to_dict()["warnings"] == ["wary: the speeds look like km/h"]
+    _, quiet = filter_manifest(manifest(route_rows(frames=3)))
+    assert quiet.warnings == () and quiet.to_dict()["warnings"] == []

@@ -279,3 +279,43 @@ def test_chunked_angles_agree_with_one_chunk_at_every_boundary(monkeypatch):
         assert label_change_mask(frame).to_list() == whole[1].to_list()
         assert label_change_mask(shuffled).to_list() == whole[1].gather(order).to_list()
     assert np.isnan(whole[0][5]).all() and not np.isnan(whole[0][0]).any()
+
+
+def apply(frame: pl.DataFrame) -> FilterResult:
+    return FILTER.apply(frame, FILTER.parse_params({}), 0)
+
+
+def test_a_manifest_without_gaps_gets_no_warning():
+    frame = manifest(route_rows(frames=50), route_rows(OTHER, frames=[5, *range(7, 40)]))
+    assert apply(frame).warning is None  # each route's first frame, and one gap in 84 frames
+
+
+def test_gaps_beyond_the_share_are_warned_about_with_their_count():
+    # every other frame missing: 19 of the 20 later frames of one route lack t-1 (frame 39 has
+    # 38), and all 20 of the other's
+    frame = manifest(
+        route_rows(frames=[*range(0, 40, 2), 39]), route_rows(OTHER, frames=list(range(0, 42, 2)))
+    )
+    warning = apply(frame).warning
+    assert warning == (
+        "39 of 40 valid frames (98%) have no frame t-1 in the manifest, and each counts as a label "
+        "change; a manifest that was filtered or subsampled has such gaps: run label-change on the "
+        "indexed manifest"
+    )
+
+
+@pytest.mark.parametrize(("gaps", "warned"), [(5, False), (6, True)])
+def test_the_warning_starts_above_five_percent_of_the_later_frames(gaps, warned):
+    frames = list(range(101 + gaps))  # frame 0 and 100 + gaps later frames ...
+    for missing in range(gaps):  # ... of which `gaps` lose their predecessor (frame 2k+1 dropped)
+        frames.remove(2 * missing + 1)
+    frame = manifest(route_rows(frames=frames))
+    assert (apply(frame).warning is not None) == warned
+
+
+def test_invalid_frames_and_the_order_of_rows_do_not_count():
+    rows = route_rows(OTHER, frames=list(range(0, 60, 2)), valid=False)
+    frame = manifest(route_rows(frames=40), rows).sample(fraction=1.0, shuffle=True, seed=1)
+    assert apply(frame).warning is None
+    frame = manifest(route_rows(frames=list(range(0, 80, 2)))).sample(fraction=1.0, shuffle=True, seed=1)
+    assert apply(frame).warning.startswith("39 of 39 valid frames (100%)")

@@ -55,5 +55,5 @@ def filter_command(
     with usage_errors("'--filter'", UnknownValueError):  # a value the manifest lacks: a typo
         run = filtering.filter_manifest_file(manifest, output, steps, seed=seed, keep_all=keep_all)
     click.echo(run.format())
-    if run.warning:
-        click.echo(f"warning: {run.warning}", err=True)
+    for warning in run.warnings:
+        click.echo(f"warning: {warning}", err=True)

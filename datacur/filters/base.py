@@ -57,11 +57,15 @@ class FilterResult:
 
     `keep`: bool per row (null counts as drop). `reason`: the word recorded for dropped rows (one
     string, or one per row). `keep_reason`: optional word recorded for kept rows (e.g. `label_change`).
+    `warning`: optional sentence about the input the user should hear (label-change: frames whose
+    frame t-1 is missing); the decisions stand, the chain records it in its report and lineage and
+    `datacur filter` prints it prefixed with the filter's name.
     """
 
     keep: Column
     reason: str | Column
     keep_reason: str | Column | None = None
+    warning: str | None = None
 
 
 @dataclass(frozen=True)

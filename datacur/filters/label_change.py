@@ -233,12 +233,17 @@ def label_change_mask(
 
 
 def _label_change(
-    frame: pl.DataFrame, speed_threshold: float, angle_threshold: float, checkpoints: int, brake_as_zero: bool
+    frame: pl.DataFrame,
+    speed_threshold: float,
+    angle_threshold: float,
+    checkpoints: int,
+    brake_as_zero: bool,
+    previous: IntArray | None = None,
 ) -> BoolArray:
     if frame.height == 0:
         return np.zeros(0, dtype=bool)
     valid: BoolArray = frame["valid"].fill_null(False).to_numpy().astype(np.bool_)
-    previous = predecessors(frame)
+    previous = predecessors(frame) if previous is None else previous
     has_previous = previous >= 0
     has_previous[has_previous] = valid[previous[has_previous]]
     before = np.where(has_previous, previous, 0)
@@ -253,13 +258,44 @@ def _label_change(
     return change
 
 
+#: The share of valid frames (after each route's first) without their frame t-1 in the manifest
+#: above which the filter warns: an indexed manifest has a row for every frame seen on disk, so
+#: its gaps are rare; a filtered or subsampled one lacks most predecessors, and label-change then
+#: keeps nearly every frame as a change (docs/filters.md).
+GAP_WARNING_SHARE = 0.05
+
+
+def missing_predecessors(frame: pl.DataFrame, previous: IntArray, valid: BoolArray) -> tuple[int, int]:
+    """(valid frames without a row for frame t-1 of their route, valid frames that are not their
+    route's first): the gaps a filtered or subsampled manifest has."""
+    gaps = valid & (previous < 0)
+    if int(gaps.sum()) <= GAP_WARNING_SHARE * int(valid.sum()):  # the usual case: no closer look
+        return 0, int(valid.sum())
+    first = frame.select(pl.col("frame") == pl.col("frame").min().over("route")).to_series()
+    later = valid & ~first.fill_null(False).to_numpy()
+    return int((gaps & later).sum()), int(later.sum())
+
+
+def gap_warning(missing: int, frames: int) -> str | None:
+    """The filter's warning when more than GAP_WARNING_SHARE of `frames` lack their frame t-1."""
+    if not frames or missing <= GAP_WARNING_SHARE * frames:
+        return None
+    return (
+        f"{missing:,} of {frames:,} valid frames ({missing / frames:.0%}) have no frame t-1 in the "
+        "manifest, and each counts as a label change; a manifest that was filtered or subsampled "
+        "has such gaps: run label-change on the indexed manifest"
+    )
+
+
 def _apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResult:
+    previous = predecessors(frame) if frame.height else np.zeros(0, dtype=np.int64)
     change = _label_change(
         frame,
         params["speed_threshold"],
         params["angle_threshold"],
         params["checkpoints"],
         params["brake_as_zero"],
+        previous,
     )
     valid = frame["valid"].fill_null(False).to_numpy().astype(bool)
     drawn = retention_mask(frame["route"], frame["frame"], seed, params["keep_random"])
@@ -271,6 +307,7 @@ def _apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResu
         .then(pl.lit("redundant"))
         .otherwise(pl.lit("invalid")),
         keep_reason=pl.when(change_s).then(pl.lit("label_change")).when(pl.lit(keep)).then(pl.lit("random")),
+        warning=gap_warning(*missing_predecessors(frame, previous, valid)),
     )
 
 
