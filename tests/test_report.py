@@ -429,3 +429,15 @@ def test_disk_footprint_sums_the_routes_disk_bytes(tmp_path):
     assert disk_card(tmp_path / "part", partly) == (
         f"≥ 1.6 GB | disk footprint (2 of 4 routes measured; {again})"
     )
+
+
+def test_the_filters_warnings_are_shown_where_the_filter_is_described(dataset, compared, tmp_path):
+    again, report = filter_manifest_file(dataset["filtered"], tmp_path / "again.parquet")
+    [warning] = report.warnings
+    shown = f'<p class="warn">When it ran, the filter warned: {warning}</p>'
+    write_report(dataset["raw"], tmp_path / "compare.html", again)
+    text = (tmp_path / "compare.html").read_text(encoding="utf-8")
+    assert shown in section_text(text, "compare") and shown not in section_text(text, "label-changes")
+    write_report(again, tmp_path / "alone.html")
+    assert shown in section_text((tmp_path / "alone.html").read_text(encoding="utf-8"), "label-changes")
+    assert 'class="warn"' not in compared[1]  # the first filtering warned about nothing

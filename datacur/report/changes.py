@@ -236,6 +236,13 @@ def filter_step(metadata: dict[str, Any] | None) -> dict[str, Any] | None:
     return steps[-1] if steps else None
 
 
+def filter_warnings(metadata: dict[str, Any] | None) -> list[str]:
+    """What the filters of the last `filter` step said about their input (its `warnings`; none in
+    manifests filtered before datacur recorded them)."""
+    warnings = (filter_step(metadata) or {}).get("warnings") or []
+    return [str(warning) for warning in warnings]
+
+
 def waterfall(metadata: dict[str, Any] | None) -> pl.DataFrame | None:
     """Filter steps of the last filter in a manifest's lineage: step, rows_in, dropped, rows_out, why.
 

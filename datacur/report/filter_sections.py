@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import polars as pl
 
 from datacur.report import aggregate, changes, plots
@@ -24,8 +26,18 @@ from datacur.report.html import (
 TIMELINE_ROUTES = 3
 
 
+def filter_warnings(metadata: dict[str, Any] | None) -> list[str]:
+    """The filter step's warnings as paragraphs (datacur filter printed them when it ran)."""
+    return [
+        paragraph(f"When it ran, the filter warned: {warning}", "warn")
+        for warning in changes.filter_warnings(metadata)
+    ]
+
+
 def label_change_section(ctx: Context) -> Section:
     body = [paragraph(ctx.label_change_note)]
+    if ctx.other is None:  # a filtered manifest on its own; with --compare, the comparison says it
+        body.extend(filter_warnings(ctx.metadata))
     if ctx.label_change is None:
         body.append(
             paragraph("Not available: the manifest lacks the columns the label-change test reads.", "note")
@@ -117,6 +129,7 @@ def compare_section(ctx: Context) -> Section:
             ]
         ),
     ]
+    body.extend(filter_warnings(ctx.other_metadata))
     steps = changes.waterfall(ctx.other_metadata)
     if steps is not None and steps.height:
         waterfall = plots.waterfall(

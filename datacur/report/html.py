@@ -31,6 +31,7 @@ h2 { font-size: 19px; margin: 14px 0 6px; border-bottom: 2px solid var(--blue); 
 h3 { font-size: 15px; margin: 18px 0 6px; }
 p.lead, p.note { color: var(--muted); margin: 4px 0 10px; }
 p.note { font-size: 13px; }
+p.warn { background: var(--band); border-left: 4px solid var(--amber); padding: 6px 12px; margin: 8px 0 10px; }
 .cards { display: grid; grid-template-columns: repeat(auto-fill, minmax(165px, 1fr)); gap: 10px; margin: 12px 0; }
 .card { background: var(--band); border-radius: 5px; padding: 8px 12px; border-left: 4px solid var(--blue); }
 .card.good { border-left-color: var(--green); } .card.bad { border-left-color: var(--red); }
