@@ -147,3 +147,21 @@ def test_a_stale_number_is_caught():
     assert not same(line, line.replace("3,260", "3,330"))
     assert not same(line, line.replace("1.25 MB", "1.32 MB"))
     assert not same(line, line.replace("1.25 MB", "1.25 GB"))
+
+
+def test_the_filter_page_quotes_the_gap_warning(demo):
+    """docs/commands/filter.md quotes the warning its `$ datacur filter demo/filtered.parquet ...`
+    example prints on stderr (not compared by the console blocks, which hold stdout)."""
+    page = TOP / "docs" / "commands" / "filter.md"
+    [quoted] = [
+        line
+        for line in page.read_text(encoding="utf-8").splitlines()
+        if line.startswith("warning: label-change:")
+    ]
+    [command] = [
+        c for p, _, c, _ in QUOTED if p == page and c.startswith("datacur filter demo/filtered.parquet")
+    ]
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(demo)
+        result = CliRunner().invoke(cli, shlex.split(command)[1:])
+    assert result.exit_code == 0 and result.stderr.splitlines() == [quoted]
