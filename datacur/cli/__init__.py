@@ -7,6 +7,7 @@ re-imports this module) does not pay for matplotlib or the other commands' libra
 from __future__ import annotations
 
 import importlib
+import os
 from pathlib import Path
 from typing import Any
 
@@ -94,7 +95,28 @@ def cli() -> None:
     """Curate end-to-end driving datasets: index, filter, weight, report."""
 
 
+#: The environment variables OpenBLAS (numpy's BLAS) takes its thread count from, in its order.
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def single_threaded_blas() -> None:
+    """One OpenBLAS thread in this process and in the workers it spawns (they inherit the
+    environment), unless one of BLAS_THREADS is set: the user's choice stands. Takes effect only
+    before numpy is first imported, so main() calls it first.
+
+    numpy's OpenBLAS starts a thread per core when it loads, and they spin for a while, in the
+    main process and in every scan worker, on the cores the workers need: `datacur index` of the
+    50k bench set 0.96x wall, 0.94x CPU (10 pairs; a start-up cost: 1.02x at 500k frames, within
+    the noise); `datacur filter` of 1M rows 0.97x user time. No command makes a BLAS call that
+    gains from threads (the largest, the report's correlation matrix: `datacur report` of 306k
+    rows 1.01x wall). docs/performance.md.
+    """
+    if not any(name in os.environ for name in BLAS_THREADS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def main() -> None:
+    single_threaded_blas()
     dump_stacks_on_sigusr1()
     cli(prog_name="datacur")
 
