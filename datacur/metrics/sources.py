@@ -148,7 +148,7 @@ def manifest_rows(
 
 
 def _route_names(root: Path, folder: Path) -> dict[str, str | None]:
-    from datacur.scanners.pdm_lite import ROUTE_NAME
+    from datacur.scanners.pdm_lite_layout import ROUTE_NAME
 
     relative = folder.relative_to(root).as_posix() if folder != root else folder.name
     parent = Path(relative).parent.name

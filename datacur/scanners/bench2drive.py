@@ -7,46 +7,25 @@ the clip's own future ego poses (vectorised over the clip, docs/bench2drive.md):
 - target speed: the ego speed 1 s later (10 frames; the last valid frame's speed near the end of a
   clip), 0 when `should_brake`; `brake` is `should_brake`.
 
-This module is the layout (finding clips, fingerprints, the sensor folders) and imports neither
-numpy nor pyarrow; reading a clip is datacur.scanners.bench2drive_scan.
+This module finds and fingerprints clips, with the layout of datacur.scanners.bench2drive_layout,
+and imports neither numpy nor pyarrow; reading a clip is datacur.scanners.bench2drive_scan.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import re
 from collections.abc import Set
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from datacur.scanners import RouteScan, Scanner
+from datacur.scanners.bench2drive_layout import CLIP_NAME, FINGERPRINT_FOLDERS, SENSOR_FOLDERS
 from datacur.scanners.fingerprints import folder_fingerprint
 from datacur.scanners.walk import find_folders, list_frames
 
 if TYPE_CHECKING:
     import pyarrow as pa
-
-CLIP_NAME = re.compile(
-    r"^(?P<scenario>.+)_(?P<town>Town\d+(?:HD)?)_Route(?P<route_id>\d+)_Weather(?P<weather>\d+)$"
-)
-CAMERAS = ("rgb_front", "rgb_front_left", "rgb_front_right", "rgb_back", "rgb_back_left", "rgb_back_right")
-#: (folder relative to the clip, file suffix, path column or None when only used to find frames).
-SENSOR_FOLDERS = (
-    ("anno", ".json.gz", "anno_path"),
-    *[(f"camera/{camera}", ".jpg", f"{camera}_path") for camera in CAMERAS],
-    ("camera/rgb_top_down", ".jpg", "rgb_top_down_path"),
-    *[
-        (f"camera/{kind}_{view}", ".png", None)
-        for kind in ("depth", "semantic", "instance")
-        for view in [c.removeprefix("rgb_") for c in CAMERAS]
-    ],
-    ("lidar", ".laz", "lidar_path"),
-    ("radar", ".h5", "radar_path"),
-    ("expert_assessment", ".npz", "expert_assessment_path"),
-)
-#: The folders whose stats fingerprint a settled clip: every sensor folder and `camera/` above them.
-FINGERPRINT_FOLDERS = ("camera", *(folder for folder, _, _ in SENSOR_FOLDERS))
 
 
 def _is_clip(path: str, names: Set[str]) -> bool:

@@ -13,8 +13,8 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
-from datacur.scanners import RouteScan
-from datacur.scanners.bench2drive import CLIP_NAME, SENSOR_FOLDERS, Bench2DriveScanner
+from datacur.scanners import RouteScan, Scanner
+from datacur.scanners.bench2drive_layout import CLIP_NAME, SENSOR_FOLDERS
 from datacur.scanners.columns import build_table, frame_counts
 from datacur.scanners.reading import FrameFileError, read_gzip_json
 from datacur.scanners.walk import file_bytes, frames_from_names, list_names, manifest_text, undecodable_names
@@ -106,7 +106,7 @@ def _anno_problem(anno: object) -> tuple[str, str] | None:
     return "bad_fields", f"missing or non-numeric {', '.join(bad)}"
 
 
-def scan_route(scanner: Bench2DriveScanner, root: Path, route_dir: Path) -> RouteScan:
+def scan_route(scanner: Scanner, root: Path, route_dir: Path) -> RouteScan:
     """Read one clip (Bench2DriveScanner.scan_route): its rows and its entry of the routes table."""
     relative = Path(route_dir).relative_to(root)
     route = manifest_text(relative.as_posix())  # names that are not UTF-8 escaped (walk.py)

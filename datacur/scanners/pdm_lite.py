@@ -3,44 +3,32 @@
 A route folder is any folder holding a `measurements/` folder or a `results.json.gz`, or named like
 one (`<Town>_Rep<r>_...`, possibly `FAILED_`-prefixed), found at any depth below the root.
 
-This module is the layout: finding routes, fingerprinting them, and the sensor folders. It imports
-neither pyarrow nor msgspec, so a re-index that finds nothing changed runs without them; reading a
-route is datacur.scanners.pdm_lite_scan.
+This module finds and fingerprints routes, with the layout of datacur.scanners.pdm_lite_layout; it
+imports neither pyarrow nor msgspec, so a re-index that finds nothing changed runs without them.
+Reading a route is datacur.scanners.pdm_lite_scan.
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
-import re
 from collections.abc import Set
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.fingerprints import folder_fingerprint
-from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_from_names, list_names
+from datacur.scanners.pdm_lite_layout import (
+    RESULTS,
+    ROUTE_NAME,
+    SUFFIXES,
+    full_fingerprint,
+    sensor_listing,
+    size_and_mtime,
+)
+from datacur.scanners.walk import DETECT_DEPTH, find_folders, frames_from_names
 
 if TYPE_CHECKING:
     import pyarrow as pa
-
-#: Sensor folders of a route and the file suffix in each: (folder, suffix, path column).
-SENSOR_FOLDERS = (
-    ("measurements", ".json.gz", "measurements_path"),
-    ("boxes", ".json.gz", "boxes_path"),
-    ("rgb", ".jpg", "rgb_path"),
-    ("rgb_augmented", ".jpg", "rgb_augmented_path"),
-    ("semantics", ".png", "semantics_path"),
-    ("semantics_augmented", ".png", "semantics_augmented_path"),
-    ("depth", ".png", "depth_path"),
-    ("depth_augmented", ".png", "depth_augmented_path"),
-    ("bev_semantics", ".png", "bev_semantics_path"),
-    ("bev_semantics_augmented", ".png", "bev_semantics_augmented_path"),
-    ("lidar", ".laz", "lidar_path"),
-)
-SUFFIXES = {folder: suffix for folder, suffix, _ in SENSOR_FOLDERS}
-ROUTE_NAME = re.compile(r"^(?:FAILED_)?(?P<town>Town\d+(?:HD)?)_Rep(?P<repetition>\d+)_")
-RESULTS = "results.json.gz"
 
 
 def _is_route_folder(path: str, names: Set[str]) -> bool:
@@ -80,36 +68,6 @@ class PdmLiteScanner(Scanner):
         from datacur.scanners.pdm_lite_scan import scan_route
 
         return scan_route(self, root, route_dir)
-
-
-def sensor_listing(route_dir: str | Path) -> dict[str, list[str]]:
-    """The file names in each sensor folder of the route, sorted."""
-    return {folder: sorted(list_names(f"{route_dir}/{folder}")) for folder, _, _ in SENSOR_FOLDERS}
-
-
-def size_and_mtime(path: str) -> tuple[int, int] | None:
-    """(st_size, st_mtime_ns) of the file at `path`, None if it cannot be stat-ed."""
-    try:
-        stat = os.stat(path)
-    except OSError:
-        return None
-    return stat.st_size, stat.st_mtime_ns
-
-
-def full_fingerprint(
-    listing: dict[str, list[str]], stats: dict[str, tuple[int, int] | None], results: tuple[int, int] | None
-) -> str:
-    """Changes when a frame file appears or disappears, or a measurements or the results file changes.
-
-    `stats`: (size, mtime_ns) of each measurements frame file, by name in sorted order (None: unreadable).
-    """
-    digest = hashlib.blake2b(digest_size=16)
-    for folder, names in listing.items():
-        # surrogateescape: a stray name that is not UTF-8 is hashed as its bytes (UTF-8 names as before)
-        digest.update(f"{folder}:{','.join(names)}\n".encode("utf-8", "surrogateescape"))
-    for name, stat in [*stats.items(), (RESULTS, results)]:
-        digest.update(f"{name}:{stat}\n".encode())
-    return digest.hexdigest()
 
 
 SCANNER = PdmLiteScanner()

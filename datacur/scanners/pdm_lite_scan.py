@@ -1,7 +1,7 @@
 """Reading a PDM-Lite route folder into its manifest rows (PdmLiteScanner.scan_route).
 
-The layout (finding routes, fingerprints, the sensor folders) is datacur.scanners.pdm_lite, which
-imports neither pyarrow nor msgspec.
+Finding and fingerprinting routes is datacur.scanners.pdm_lite, the layout both use
+datacur.scanners.pdm_lite_layout; neither imports pyarrow or msgspec.
 """
 
 from __future__ import annotations
@@ -16,15 +16,14 @@ from typing import Any
 import msgspec
 import pyarrow as pa
 
-from datacur.scanners import RouteScan
+from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts, points_array
 from datacur.scanners.fingerprints import folder_fingerprint
-from datacur.scanners.pdm_lite import (
+from datacur.scanners.pdm_lite_layout import (
     RESULTS,
     ROUTE_NAME,
     SENSOR_FOLDERS,
     SUFFIXES,
-    PdmLiteScanner,
     full_fingerprint,
     sensor_listing,
     size_and_mtime,
@@ -179,7 +178,7 @@ def _read(
     return measurements, None
 
 
-def scan_route(scanner: PdmLiteScanner, root: Path, route_dir: Path) -> RouteScan:
+def scan_route(scanner: Scanner, root: Path, route_dir: Path) -> RouteScan:
     """Read one route folder (PdmLiteScanner.scan_route): its rows and its entry of the routes table."""
     relative = Path(route_dir).relative_to(root)
     route = manifest_text(relative.as_posix())  # names that are not UTF-8 escaped (walk.py)

@@ -6,7 +6,7 @@ from functools import cache
 
 import pyarrow as pa
 
-from datacur.scanners.pdm_lite import SENSOR_FOLDERS  # the layout: re-exported with the columns
+from datacur.scanners.pdm_lite_layout import SENSOR_FOLDERS  # re-exported with the columns
 from datacur.schema import INFRACTION_KINDS, POINT, base_fields
 
 __all__ = [
