@@ -265,19 +265,15 @@ def _label_change(
 GAP_WARNING_SHARE = 0.05
 
 
-def missing_predecessors(frame: pl.DataFrame, previous: IntArray, valid: BoolArray) -> tuple[int, int]:
-    """(valid frames without a row for frame t-1 of their route, valid frames that are not their
-    route's first): the gaps a filtered or subsampled manifest has."""
-    gaps = valid & (previous < 0)
-    if int(gaps.sum()) <= GAP_WARNING_SHARE * int(valid.sum()):  # the usual case: no closer look
-        return 0, int(valid.sum())
+def gap_warning(frame: pl.DataFrame, previous: IntArray, valid: BoolArray) -> str | None:
+    """The filter's warning when more than GAP_WARNING_SHARE of the valid frames that are not their
+    route's first have no row for frame t-1 of their route (`previous`: predecessors(frame)), else None."""
+    gaps = valid & (previous < 0)  # with each route's first frame
+    if int(gaps.sum()) <= GAP_WARNING_SHARE * int(valid.sum()):  # the usual case: no closer look needed
+        return None
     first = frame.select(pl.col("frame") == pl.col("frame").min().over("route")).to_series()
     later = valid & ~first.fill_null(False).to_numpy()
-    return int((gaps & later).sum()), int(later.sum())
-
-
-def gap_warning(missing: int, frames: int) -> str | None:
-    """The filter's warning when more than GAP_WARNING_SHARE of `frames` lack their frame t-1."""
+    missing, frames = int((gaps & later).sum()), int(later.sum())
     if not frames or missing <= GAP_WARNING_SHARE * frames:
         return None
     return (
@@ -307,7 +303,7 @@ def _apply(frame: pl.DataFrame, params: dict[str, Any], seed: int) -> FilterResu
         .then(pl.lit("redundant"))
         .otherwise(pl.lit("invalid")),
         keep_reason=pl.when(change_s).then(pl.lit("label_change")).when(pl.lit(keep)).then(pl.lit("random")),
-        warning=gap_warning(*missing_predecessors(frame, previous, valid)),
+        warning=gap_warning(frame, previous, valid),
     )
 
 
