@@ -26,8 +26,9 @@ from datacur.report.html import (
 TIMELINE_ROUTES = 3
 
 
-def filter_warnings(metadata: dict[str, Any] | None) -> list[str]:
-    """The filter step's warnings as paragraphs (datacur filter printed them when it ran)."""
+def warning_paragraphs(metadata: dict[str, Any] | None) -> list[str]:
+    """The filter step's warnings (changes.filter_warnings) as paragraphs: datacur filter printed
+    them when it ran."""
     return [
         paragraph(f"When it ran, the filter warned: {warning}", "warn")
         for warning in changes.filter_warnings(metadata)
@@ -37,7 +38,7 @@ def filter_warnings(metadata: dict[str, Any] | None) -> list[str]:
 def label_change_section(ctx: Context) -> Section:
     body = [paragraph(ctx.label_change_note)]
     if ctx.other is None:  # a filtered manifest on its own; with --compare, the comparison says it
-        body.extend(filter_warnings(ctx.metadata))
+        body.extend(warning_paragraphs(ctx.metadata))
     if ctx.label_change is None:
         body.append(
             paragraph("Not available: the manifest lacks the columns the label-change test reads.", "note")
@@ -129,7 +130,7 @@ def compare_section(ctx: Context) -> Section:
             ]
         ),
     ]
-    body.extend(filter_warnings(ctx.other_metadata))
+    body.extend(warning_paragraphs(ctx.other_metadata))
     steps = changes.waterfall(ctx.other_metadata)
     if steps is not None and steps.height:
         waterfall = plots.waterfall(
