@@ -86,3 +86,41 @@ def test_an_empty_route():
     table = build_table(SCHEMA, [], [], {"route": "S/r"}, {}, {"steer": []})
     assert table.num_rows == 0 and table.schema == SCHEMA
     assert points_array([], validated=True).equals(points_array([]))
+
+
+constant = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**40), 2**40),
+    st.floats(width=64),
+    st.sampled_from([0.0, -0.0, 1, True, 0, False, "", "Town12", "7"]),
+    st.text(max_size=4),
+)
+TYPES = [pa.bool_(), pa.int32(), pa.int64(), pa.float64(), pa.string()]
+
+
+#: Values equal in Python but not in Arrow, or not of one type, one after the other.
+LOOKALIKES = [(v, t) for t in TYPES for v in (0.0, -0.0, 0, False, 1, True, 1.0, "1", "", 7, "7")]
+
+
+@given(values=st.lists(st.tuples(constant, st.sampled_from(TYPES)), max_size=30))
+def test_remembered_constants_are_what_a_fresh_conversion_gives(values):
+    """Route constants seen before (True after 1, -0.0 after 0.0, the same string twice) give the
+    table the same values as a list of the value would, in any order."""
+    for value, arrow_type in LOOKALIKES + values:
+        schema = pa.schema([pa.field("frame", pa.int32()), pa.field("c", arrow_type)])
+        column = build_table(schema, [0, 1], [None, None], {"c": value}, {}, {}).column("c")
+        try:
+            expected = pa.array([value, value], type=arrow_type)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
+            expected = pa.nulls(2, type=arrow_type)
+        assert column.equals(pa.chunked_array([expected]))
+        if isinstance(value, float) and value == 0.0 and arrow_type == pa.float64():
+            assert np.signbit(column.to_numpy()).tolist() == [np.signbit(value)] * 2
+
+
+def test_a_new_schema_at_a_reused_id_gets_its_own_fields():
+    for arrow_type in (pa.int32(), pa.string(), pa.float64()):  # each schema dropped after use
+        schema = pa.schema([pa.field("frame", pa.int32()), pa.field("c", arrow_type)])
+        table = build_table(schema, [0], [None], {}, {}, {"c": [None]})
+        assert table.schema == schema

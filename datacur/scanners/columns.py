@@ -37,6 +37,42 @@ def _scalar(value: object, arrow_type: pa.DataType) -> pa.Scalar | None:
         return None
 
 
+#: (name, type) of each field of the schemas build_table was given, by id, each with its schema (so
+#: the id is not reused): iterating a pa.Schema makes a Field object per field, ~62 us for the 68
+#: fields of a PDM-Lite table, paid once per route. Emptied when a scanner makes many schemas.
+_FIELDS: dict[int, tuple[pa.Schema, list[tuple[str, pa.DataType]]]] = {}
+#: Route-level constants as Arrow scalars (None: does not fit the type), by (type, Python type,
+#: value): towns, scenarios and statuses repeat from route to route, and pa.scalar costs ~3.5 us.
+#: Only str, int and bool values, whose equality is Arrow equality (a float's would not tell 0.0
+#: from -0.0, and floats rarely repeat); emptied when large.
+_SCALARS: dict[tuple[pa.DataType, type, object], pa.Scalar | None] = {}
+_CACHE_LIMIT = 4096
+_CACHED_TYPES = (str, int, bool)
+
+
+def _fields(schema: pa.Schema) -> list[tuple[str, pa.DataType]]:
+    entry = _FIELDS.get(id(schema))
+    if entry is None or entry[0] is not schema:
+        if len(_FIELDS) >= 64:
+            _FIELDS.clear()
+        entry = _FIELDS[id(schema)] = (schema, [(field.name, field.type) for field in schema])
+    return entry[1]
+
+
+def _constant(value: object, arrow_type: pa.DataType) -> pa.Scalar | None:
+    """_scalar(value, arrow_type), remembered for str, int and bool values (_SCALARS)."""
+    if type(value) not in _CACHED_TYPES:
+        return _scalar(value, arrow_type)
+    key = (arrow_type, type(value), value)
+    try:
+        return _SCALARS[key]
+    except KeyError:
+        if len(_SCALARS) >= _CACHE_LIMIT:
+            _SCALARS.clear()
+        scalar = _SCALARS[key] = _scalar(value, arrow_type)
+        return scalar
+
+
 def build_table(
     schema: pa.Schema,
     frames: list[int],
@@ -58,20 +94,20 @@ def build_table(
         flags = {"valid": _repeat(True, pa.bool_(), count)}
     per_frame = {"frame": frames, **flags, **frame_columns, **paths}
     arrays: list[pa.Array] = []
-    for field in schema:
-        if field.name in per_frame:
-            arrays.append(_to_array(per_frame[field.name], field.type))
-        elif field.name in route_values:
-            arrays.append(_repeat(route_values[field.name], field.type, count))
+    for name, arrow_type in _fields(schema):
+        if name in per_frame:
+            arrays.append(_to_array(per_frame[name], arrow_type))
+        elif name in route_values:
+            arrays.append(_repeat(route_values[name], arrow_type, count))
         else:
-            arrays.append(pa.nulls(count, type=field.type))
+            arrays.append(pa.nulls(count, type=arrow_type))
     return pa.Table.from_arrays(arrays, schema=schema)
 
 
 def _repeat(value: object, arrow_type: pa.DataType, count: int) -> pa.Array:
     """`value` `count` times (a route-level constant), null if it does not fit the type: as
     `_to_array([value] * count)`, 2-3x cheaper (measured on 200 rows)."""
-    scalar = _scalar(value, arrow_type) if value is not None else None
+    scalar = _constant(value, arrow_type) if value is not None else None
     return pa.nulls(count, type=arrow_type) if scalar is None else pa.repeat(scalar, count)
 
 
