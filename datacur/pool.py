@@ -79,6 +79,7 @@ def run_tasks(
             executor = ProcessPoolExecutor(
                 workers, mp_context=context, initializer=init_worker, initargs=(builtin,)
             )
+            _spawn_all_at_first_submit(executor)
             size = max(1, min(8, len(jobs) // (workers * 8)))
             try:
                 chunks = [
@@ -105,6 +106,20 @@ def run_tasks(
                 executor.shutdown(wait=True)
             else:
                 _stop_workers(executor)  # shuts the executor down too
+
+
+def _spawn_all_at_first_submit(executor: ProcessPoolExecutor) -> None:
+    """Have the executor start all its workers at the first submit, before its manager thread.
+
+    With a spawn context, CPython's executor (3.11-3.13) starts one worker per submit, the later
+    ones while its manager thread runs; a worker that dies meanwhile (killed, out of memory) has
+    the manager thread iterate the executor's worker dict while submit adds to it, and the thread
+    dies with "dictionary changed size during iteration", its traceback printed on stderr next to
+    the run's one-line error (seen in tests/test_indexing.py's killed-worker test). Marking dynamic
+    spawning unsafe makes the executor start every worker up front, as it does for fork.
+    """
+    if hasattr(executor, "_safe_to_dynamically_spawn_children"):
+        executor._safe_to_dynamically_spawn_children = False
 
 
 #: Seconds between looks at the workers while a result is awaited, and how long a worker may be

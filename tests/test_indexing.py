@@ -501,6 +501,7 @@ def test_a_worker_dying_while_the_next_one_starts_is_the_same_clean_error(tmp_pa
     assert not out.parent.exists() or list(out.parent.iterdir()) == []
 
 
+@pytest.mark.filterwarnings("error::pytest.PytestUnhandledThreadExceptionWarning")
 def test_a_killed_worker_fails_the_run_and_leaves_the_old_manifest(tmp_path):
     import threading
 
@@ -606,3 +607,20 @@ def test_stopping_the_pool_while_a_worker_sends_a_result_does_not_hang(tmp_path)
     closing.start()
     closing.join(timeout=60)
     assert not closing.is_alive(), "stopping the pool hung"
+
+
+def test_the_pool_starts_every_worker_at_the_first_submit():
+    """Before the executor's manager thread runs, so a worker dying early cannot race the start of
+    the next one (datacur.pool._spawn_all_at_first_submit)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from datacur.pool import _spawn_all_at_first_submit
+
+    executor = ProcessPoolExecutor(3, mp_context=multiprocessing.get_context("spawn"))
+    _spawn_all_at_first_submit(executor)
+    try:
+        assert executor.submit(int, "7").result(timeout=60) == 7
+        assert len(executor._processes) == 3  # one submit, three workers
+    finally:
+        executor.shutdown()
