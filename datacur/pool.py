@@ -74,17 +74,20 @@ def run_tasks(
     context = multiprocessing.get_context("spawn")
     executor: ProcessPoolExecutor | None = None
     finished = False
+    size = max(1, min(8, len(jobs) // (workers * 8)))
+    starts = range(0, len(jobs), size)
     try:
-        with _interrupts_held():  # the executor spawns its workers as the tasks are submitted
+        with _interrupts_held():  # the executor spawns its workers at the first submit
             executor = ProcessPoolExecutor(
-                workers, mp_context=context, initializer=init_worker, initargs=(builtin,)
+                # no more workers than chunks: each costs a process start-up
+                max(1, min(workers, len(starts))),
+                mp_context=context,
+                initializer=init_worker,
+                initargs=(builtin,),
             )
             _spawn_all_at_first_submit(executor)
-            size = max(1, min(8, len(jobs) // (workers * 8)))
             try:
-                chunks = [
-                    executor.submit(run_chunk, task, jobs[i : i + size]) for i in range(0, len(jobs), size)
-                ]
+                chunks = [executor.submit(run_chunk, task, jobs[i : i + size]) for i in starts]
             except (OSError, ValueError) as error:
                 # a worker died while the next was being started: the executor closed its pipes
                 # (OSError "handle is closed", or ValueError "bad value(s) in fds_to_keep" from the

@@ -54,3 +54,10 @@ def quick_or_killed_while_sending(job: tuple[int, str]) -> bytes:
     _start_a_result_message(go)
     os.kill(os.getpid(), signal.SIGKILL)
     return b"never"
+
+
+def worker_pid(_job: int) -> int:
+    """The process id of the worker that ran the job."""
+    import os
+
+    return os.getpid()

@@ -624,3 +624,19 @@ def test_the_pool_starts_every_worker_at_the_first_submit():
         assert len(executor._processes) == 3  # one submit, three workers
     finally:
         executor.shutdown()
+
+
+def test_the_pool_starts_no_more_workers_than_it_has_chunks():
+    """--workers 8 for two routes starts two processes (each costs a start-up), not eight."""
+    import multiprocessing
+
+    from pool_tasks import worker_pid
+
+    from datacur.pool import run_tasks
+
+    before = {child.pid for child in multiprocessing.active_children()}
+    results = run_tasks(worker_pid, [0, 1], workers=8)
+    first = next(results)
+    started = {child.pid for child in multiprocessing.active_children()} - before
+    assert first in started and len(started) == 2
+    assert len(list(results)) == 1
