@@ -59,7 +59,8 @@ def run_tasks(
     task: Callable[[Job], Result], jobs: Sequence[Job], workers: int, builtin: bool = True
 ) -> Generator[Result, None, None]:
     """Results of `task` over `jobs`, in order, from `workers` spawned worker processes (in this
-    process when workers == 1). Workers ignore Ctrl-C; the main process stops them. `builtin`:
+    process when workers == 1; never more than the chunks of jobs sent to them, all started at the
+    first). Workers ignore Ctrl-C; the main process stops them. `builtin`:
     the tasks run only datacur's own code, so the workers skip pyarrow's pandas probe.
 
     A worker that dies (killed, out of memory) is a ScanError, not a hang: the executor notices a
