@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections import Counter
 from collections.abc import Mapping, Sequence
@@ -41,12 +42,9 @@ def _scalar(value: object, arrow_type: pa.DataType) -> pa.Scalar | None:
 #: the id is not reused): iterating a pa.Schema makes a Field object per field, ~62 us for the 68
 #: fields of a PDM-Lite table, paid once per route. Emptied when a scanner makes many schemas.
 _FIELDS: dict[int, tuple[pa.Schema, list[tuple[str, pa.DataType]]]] = {}
-#: Route-level constants as Arrow scalars (None: does not fit the type), by (type, Python type,
-#: value): towns, scenarios and statuses repeat from route to route, and pa.scalar costs ~3.5 us.
-#: Only str, int and bool values, whose equality is Arrow equality (a float's would not tell 0.0
-#: from -0.0, and floats rarely repeat); emptied when large.
-_SCALARS: dict[tuple[pa.DataType, type, object], pa.Scalar | None] = {}
-_CACHE_LIMIT = 4096
+#: The types of the route-level constants whose Arrow scalars are remembered (_constant): towns,
+#: scenarios and statuses repeat from route to route, and pa.scalar costs ~3.5 us. Not floats: a
+#: float's equality would not tell 0.0 from -0.0, and floats rarely repeat.
 _CACHED_TYPES = (str, int, bool)
 
 
@@ -60,17 +58,15 @@ def _fields(schema: pa.Schema) -> list[tuple[str, pa.DataType]]:
 
 
 def _constant(value: object, arrow_type: pa.DataType) -> pa.Scalar | None:
-    """_scalar(value, arrow_type), remembered for str, int and bool values (_SCALARS)."""
-    if type(value) not in _CACHED_TYPES:
-        return _scalar(value, arrow_type)
-    key = (arrow_type, type(value), value)
-    try:
-        return _SCALARS[key]
-    except KeyError:
-        if len(_SCALARS) >= _CACHE_LIMIT:
-            _SCALARS.clear()
-        scalar = _SCALARS[key] = _scalar(value, arrow_type)
-        return scalar
+    """_scalar(value, arrow_type), remembered for str, int and bool values (_CACHED_TYPES)."""
+    if type(value) in _CACHED_TYPES:
+        return _remembered_scalar(value, arrow_type)
+    return _scalar(value, arrow_type)
+
+
+@functools.lru_cache(maxsize=4096, typed=True)  # typed: 1 and True are different keys
+def _remembered_scalar(value: object, arrow_type: pa.DataType) -> pa.Scalar | None:
+    return _scalar(value, arrow_type)
 
 
 def build_table(
