@@ -6,6 +6,7 @@ re-imports this module) does not pay for matplotlib or the other commands' libra
 
 from __future__ import annotations
 
+import gc
 import importlib
 import os
 from pathlib import Path
@@ -118,7 +119,21 @@ def single_threaded_blas() -> None:
 def main() -> None:
     single_threaded_blas()
     dump_stacks_on_sigusr1()
-    cli(prog_name="datacur")
+    try:
+        cli(prog_name="datacur")
+    finally:
+        skip_last_collection()
+
+
+def skip_last_collection() -> None:
+    """Let the interpreter's last garbage collection, at exit, skip the objects alive now.
+
+    That collection walks every object the imports made (polars, pyarrow, numpy: ~80 ms of a
+    `datacur filter` run) only to find nothing to free; the process is ending, and the memory goes
+    back with it. `gc.freeze()` moves them out of its way: exit handlers and module teardown still
+    run, and objects still free by reference counting (docs/performance.md).
+    """
+    gc.freeze()
 
 
 if __name__ == "__main__":

@@ -58,12 +58,16 @@ def init_worker(builtin_scanner: bool = False) -> None:
     Ctrl-C reaches the whole process group; only the main process handles it (it stops the pool
     and removes the partial output), so workers ignore it and print no tracebacks. For a built-in
     scanner, pyarrow's pandas probe is skipped (datacur.pandas_probe; not for a third-party
-    scanner, which may hand pandas objects to `pa.array`).
+    scanner, which may hand pandas objects to `pa.array`). The objects alive by then (the imports')
+    are frozen out of the garbage collector's way (gc.freeze).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     dump_stacks_on_sigusr1()  # as in the main process
     if builtin_scanner:
         skip_pyarrow_pandas_probe()
+    # the imports' objects stay for the worker's life: the collector need not walk them again (nor
+    # at exit, which the main process waits for)
+    gc.freeze()
 
 
 def run_chunk(task: Callable[[Job], Result], jobs: Sequence[Job]) -> list[Result]:
