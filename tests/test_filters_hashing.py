@@ -9,7 +9,7 @@ import polars as pl
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from datacur.filters.hashing import MASK64, retention_hash, retention_mask, route_key, splitmix64
+from datacur.filters.hashing import MASK64, retention_hash, retention_mask, route_key, route_keys, splitmix64
 
 
 def reference_splitmix64(x: int) -> int:
@@ -130,3 +130,20 @@ def test_known_answers():
     # 0x4CF0... / 2**64 = 0.3005: frame 10 is kept at p = 0.31, not at p = 0.30.
     assert retention_mask(routes, frames, 0, 0.31).tolist() == [False, True, False]
     assert retention_mask(routes, frames, 0, 0.30).tolist() == [False, False, False]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    runs=st.lists(st.tuples(st.sampled_from([*ROUTES, None]), st.integers(1, 40)), min_size=0, max_size=12),
+    order=st.randoms(use_true_random=False),
+)
+def test_route_keys_are_the_same_in_runs_and_in_any_order(runs, order):
+    # Rows of a route together (a key per run, repeated) or shuffled (a lookup per row): the
+    # same key for every row; a null route has key 0.
+    routes = [route for route, length in runs for _ in range(length)]
+    expected = [0 if route is None else route_key(route) for route in routes]
+    assert route_keys(pl.Series(routes, dtype=pl.String)).tolist() == expected
+    shuffled = list(zip(routes, expected, strict=True))
+    order.shuffle(shuffled)
+    got = route_keys(pl.Series([route for route, _ in shuffled], dtype=pl.String))
+    assert got.tolist() == [key for _, key in shuffled]

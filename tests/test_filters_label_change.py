@@ -11,7 +11,14 @@ from hypothesis import strategies as st
 
 from datacur.errors import ManifestError
 from datacur.filters.base import FilterResult
-from datacur.filters.label_change import FILTER, checkpoint_angles, label_change_mask, predecessors, wrap180
+from datacur.filters.label_change import (
+    FILTER,
+    checkpoint_angles,
+    label_change_mask,
+    max_turn,
+    predecessors,
+    wrap180,
+)
 
 OTHER = "Accident/Town12_Rep1_1044_0_route0_11_27_14_03_59"
 
@@ -108,6 +115,20 @@ def test_angle_difference_wraps_across_180_degrees():
     assert changes(manifest(route_rows(frames=2, checkpoints=large))) == [0, 1]
     behind = {0: [[-1.0, 0.0]] * 10, 1: [[-1.0, -0.0]] * 10}  # +180 vs -180: the same direction
     assert changes(manifest(route_rows(frames=2, checkpoints=behind))) == [0]
+
+
+SPECIAL_ANGLES = [180.0, -180.0, 0.0, -0.0, 0.5, -0.5, 179.5, -179.5, math.nextafter(180.0, 0.0), math.nan]
+angle = st.one_of(st.sampled_from(SPECIAL_ANGLES), st.floats(-180.0, 180.0))
+
+
+@given(rows=st.lists(st.tuples(st.lists(angle, min_size=3, max_size=3), st.integers(0, 40)), min_size=1))
+def test_max_turn_is_the_rule_bit_for_bit(rows):
+    # max_turn's min(|d|, 360 - |d|) against the rule's max_i |wrap180(d_i)| on atan2-degree angles
+    # (in [-180, 180]: d = 360 and -360 included), NaN where either side has one
+    angles = np.array([a for a, _ in rows])
+    before = np.array([b % len(rows) for _, b in rows])
+    rule = np.abs(wrap180(angles - angles[before])).max(axis=1)
+    assert np.array_equal(max_turn(angles, before), rule, equal_nan=True)
 
 
 def test_wrap180_maps_into_the_half_open_interval_exactly():

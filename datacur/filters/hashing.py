@@ -23,6 +23,8 @@ MASK64 = (1 << 64) - 1
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
+#: route_keys repeats one key per run of equal routes when there are at most 1 run in this many rows.
+RUNS_PER_ROW = 8
 
 
 def splitmix64(values: npt.ArrayLike) -> npt.NDArray[np.uint64]:
@@ -41,8 +43,19 @@ def route_key(route: str) -> int:
 
 
 def route_keys(routes: pl.Series) -> npt.NDArray[np.uint64]:
-    """route_key of every row (hashed once per distinct route; a null route has key 0)."""
+    """route_key of every row (hashed once per distinct route; a null route has key 0).
+
+    A manifest keeps each route's rows together, so the keys are looked up once per run of equal
+    routes and repeated (1M rows of 5,000 routes: ~20 ms instead of ~65 ms for a lookup per row,
+    which rows in any other order still get)."""
     routes = routes.cast(pl.String)
+    runs = routes.rle()
+    if len(runs) <= len(routes) // RUNS_PER_ROW:
+        run_routes = runs.struct.field("value").to_list()
+        run_keys: dict[str | None, int] = {r: route_key(r) for r in set(run_routes) if r is not None}
+        run_keys[None] = 0
+        values = np.array([run_keys[route] for route in run_routes], dtype=np.uint64)
+        return np.repeat(values, runs.struct.field("len").to_numpy())
     unique = routes.drop_nulls().unique()
     keys = pl.Series([route_key(route) for route in unique.to_list()], dtype=pl.UInt64)
     mapped = routes.replace_strict(unique, keys, default=0, return_dtype=pl.UInt64)

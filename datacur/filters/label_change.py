@@ -76,7 +76,7 @@ def predecessors(frame: pl.DataFrame) -> IntArray:
     route = frame["route"]
     if (  # the usual manifest (as index writes it): each route's rows together, frames rising
         route.null_count() == 0
-        and int((~same_route).sum()) == route.n_unique()
+        and _distinct(route.filter(pl.Series(~same_route)))  # the route of each run of rows
         and bool((step[same_route] > 0).all())
     ):
         return np.where(same_route & (step == 1), np.arange(len(step), dtype=np.int64) - 1, -1)
@@ -92,6 +92,10 @@ def predecessors(frame: pl.DataFrame) -> IntArray:
     result = np.empty(len(order), dtype=np.int64)
     result[order] = np.where(same_route & (step == 1), previous_row, -1)
     return result
+
+
+def _distinct(values: pl.Series) -> bool:
+    return values.n_unique() == len(values)
 
 
 def _row_steps(frame: pl.DataFrame) -> tuple[BoolArray, IntArray]:
@@ -151,6 +155,7 @@ def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoi
         return np.full((rows, checkpoints), np.nan)
     angles = np.empty((rows, checkpoints))  # every row is written by its chunk below
     pairs = coordinates.reshape(-1, 2)[points.offset :]
+    xs, ys = pairs[:, 0], pairs[:, 1]  # views: each gather below makes contiguous (rows, checkpoints)
     slots = np.arange(checkpoints)[None, :]
 
     def fill(start: int) -> None:
@@ -159,10 +164,11 @@ def checkpoint_angles(frame: pl.DataFrame, checkpoints: int = DEFAULTS["checkpoi
         index = offsets[start:stop, None] + np.minimum(slots, length - 1)
         empty = length[:, 0] <= 0
         index[empty] = 0
-        xy = pairs[index].astype(np.float64, copy=False)
-        chunk = np.degrees(np.arctan2(xy[..., 1], xy[..., 0]))
+        chunk = angles[start:stop]
+        # float32 coordinates are widened (exactly) inside the ufunc, no float64 copies of them
+        np.arctan2(ys[index], xs[index], out=chunk, dtype=np.float64)
+        np.degrees(chunk, out=chunk)
         chunk[empty] = np.nan
-        angles[start:stop] = chunk
 
     _each_chunk(fill, rows)
     return angles
@@ -207,7 +213,14 @@ def max_turn(angles: FloatArray, before: IntArray) -> FloatArray:
 
     def fill(start: int) -> None:
         stop = min(start + CHUNK_ROWS, len(angles))
-        turn[start:stop] = np.abs(wrap180(angles[start:stop] - angles[before[start:stop]])).max(axis=1)
+        change = angles[before[start:stop]]
+        np.subtract(angles[start:stop], change, out=change)
+        np.abs(change, out=change)
+        # for d in [-360, 360] (angles are atan2 degrees, in [-180, 180]), |wrap180(d)| equals
+        # min(|d|, 360 - |d|) bit for bit: wrap180 adds or subtracts 360 once, and 360 - |d| rounds
+        # as |d - 360| or |d + 360| does; NaN stays NaN
+        np.minimum(change, 360.0 - change, out=change)
+        np.max(change, axis=1, out=turn[start:stop])
 
     _each_chunk(fill, len(angles))
     return turn
