@@ -13,7 +13,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, NamedTuple, overload
+from typing import Any, NamedTuple, overload
 
 import numpy as np
 import polars as pl
@@ -477,7 +477,7 @@ def filter_manifest_file(
     Returns a FilterRun: (path written, report); `.format()` is what `datacur filter` prints.
 
     Only the columns the filters read are loaded to decide; the output is then one streaming
-    polars query (the input scanned again, joined with the decisions by row, written by
+    polars query (the input scanned again, beside the decisions row for row, written by
     sink_manifest), so memory holds those columns and the decisions, not the whole manifest (1M
     rows: 0.8 GB peak instead of 3.2 GB; docs/performance.md).
     """
@@ -504,16 +504,13 @@ def filter_manifest_file(
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
     written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)
-    row = "_row" + "_" * max((len(name) for name in names), default=0)  # a name no input column has
-    decisions = decided.select(written if keep_all else ("kept", *written)).with_row_index(row)
+    decisions = decided.select(written if keep_all else ("kept", *written))
     del decided
-    if not keep_all:
-        decisions = decisions.filter(pl.col("kept")).drop("kept")
     inputs = [name for name in names if name not in OUTPUT_COLUMNS]
     schema = pa.schema(
         # sink_manifest gives every field the contract's plain type; no cast here (a cast of even
         # an empty table imports pyarrow.compute, ~60 ms)
-        [source.field(name) for name in inputs] + list(decisions.head(0).drop(row).to_arrow().schema)
+        [source.field(name) for name in inputs] + list(decisions.head(0).select(written).to_arrow().schema)
     )
     parameters = {
         "input": str(path),
@@ -526,10 +523,11 @@ def filter_manifest_file(
     summary = {k: v for k, v in report.to_dict().items() if k not in ("rows_in", "rows_out")}
     rows_out = report.rows_in if keep_all else report.rows_out
     step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)
-    rows = pl.scan_parquet(path).select(inputs).with_row_index(row)
-    # every row with its decisions (keep_all), or the kept rows, in the input's order
-    how: Literal["left", "inner"] = "left" if keep_all else "inner"
-    query = rows.join(decisions.lazy(), on=row, how=how, maintain_order="left").drop(row)
+    # every row with its decisions (keep_all), or the kept rows, in the input's order: the rows
+    # beside their decisions, row for row (a join on a row index took 6% longer)
+    query = pl.concat([pl.scan_parquet(path).select(inputs), decisions.lazy()], how="horizontal")
+    if not keep_all:
+        query = query.filter(pl.col("kept")).drop("kept")
     try:
         sink_manifest(query, target, schema, with_lineage(metadata, step))
     except pl.exceptions.ComputeError as error:  # a write error is an OutputError by now
