@@ -477,9 +477,9 @@ def filter_manifest_file(
     Returns a FilterRun: (path written, report); `.format()` is what `datacur filter` prints.
 
     Only the columns the filters read are loaded to decide; the output is then one streaming
-    polars query (the input scanned again, beside the decisions row for row, written by
-    sink_manifest), so memory holds those columns and the decisions, not the whole manifest (1M
-    rows: 0.8 GB peak instead of 3.2 GB; docs/performance.md).
+    polars query (the input's other columns scanned, beside those and the decisions row for row,
+    written by sink_manifest), so memory holds those columns and the decisions, not the whole
+    manifest (1M rows: 0.7 GB peak instead of 3.2 GB; docs/performance.md).
     """
     steps = build_chain(filters)
     target = Path(output) if output is not None else default_output(path)
@@ -504,9 +504,10 @@ def filter_manifest_file(
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
     written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)
-    decisions = decided.select(written if keep_all else ("kept", *written))
-    del decided
     inputs = [name for name in names if name not in OUTPUT_COLUMNS]
+    carried = [name for name in inputs if name in decided.columns]  # read and decoded once
+    decisions = decided.select(*carried, *(written if keep_all else ("kept", *written)))
+    del decided
     schema = pa.schema(
         # sink_manifest gives every field the contract's plain type; no cast here (a cast of even
         # an empty table imports pyarrow.compute, ~60 ms)
@@ -525,7 +526,9 @@ def filter_manifest_file(
     step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)
     # every row with its decisions (keep_all), or the kept rows, in the input's order: the rows
     # beside their decisions, row for row (a join on a row index took 6% longer)
-    query = pl.concat([pl.scan_parquet(path).select(inputs), decisions.lazy()], how="horizontal")
+    rest = [name for name in inputs if name not in carried]
+    scanned = [pl.scan_parquet(path).select(rest)] if rest else []
+    query = pl.concat([*scanned, decisions.lazy()], how="horizontal")
     if not keep_all:
         query = query.filter(pl.col("kept")).drop("kept")
     try:

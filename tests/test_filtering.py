@@ -481,6 +481,27 @@ def test_a_file_is_streamed_in_batches_to_the_same_result_as_in_memory(
         assert report.rows_out == report.rows_in == read_manifest(path).height
 
 
+@pytest.mark.parametrize("keep_all", [False, True])
+def test_a_filter_that_reads_every_column_writes_the_same_file(tmp_path, keep_all):
+    # every input column is then carried from the decisions' read: none is scanned again
+    from factories import synthetic, write
+
+    from datacur import filtering
+    from datacur.manifest import read_manifest
+
+    path = write(synthetic(routes=4, frames=30, seed=5), tmp_path / "raw.parquet")
+    names = read_manifest(path).columns
+
+    def even(frame, params, seed):
+        return FilterResult(keep=pl.col("frame") % 2 == 0, reason="odd")
+
+    chain = ["valid", Step("even", Filter("even", "even frames", even, columns=lambda params: names), {})]
+    out, report = filtering.filter_manifest_file(path, tmp_path / "out.parquet", chain, keep_all=keep_all)
+    expected, expected_report = filter_manifest(read_manifest(path), chain, keep_all=keep_all)
+    assert read_manifest(out).equals(expected)
+    assert report.rows_out == expected_report.rows_out == read_manifest(path).height // 2
+
+
 def test_a_filters_warning_is_reported_with_its_name_and_kept_in_the_report():
     def wary(frame, params, seed):
         return FilterResult(keep=pl.lit(True), reason="x", warning="the speeds look like km/h")
