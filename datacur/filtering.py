@@ -525,7 +525,7 @@ def filter_manifest_file(
     rows_out = report.rows_in if keep_all else report.rows_out
     step = lineage_step("filter", parameters, report.rows_in, rows_out, kept=report.rows_out, **summary)
     # every row with its decisions (keep_all), or the kept rows, in the input's order: the rows
-    # beside their decisions, row for row (a join on a row index took 6% longer)
+    # beside their decisions, row for row (1M rows: 0.93x the time of a join on a row index)
     rest = [name for name in inputs if name not in carried]
     scanned = [pl.scan_parquet(path).select(rest)] if rest else []
     query = pl.concat([*scanned, decisions.lazy()], how="horizontal")

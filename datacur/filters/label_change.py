@@ -208,7 +208,7 @@ def _point_lists(column: pl.Series) -> pa.ListArray | pa.LargeListArray | None:
 
 def max_turn(angles: FloatArray, before: IntArray) -> FloatArray:
     """Per row, max_i |wrap180(angles[row, i] - angles[before[row], i])|, CHUNK_ROWS rows at a time
-    (NaN where either side is NaN)."""
+    (NaN where either side is NaN), for angles in [-180, 180] degrees (checkpoint_angles)."""
     turn = np.empty(len(angles))
 
     def fill(start: int) -> None:
