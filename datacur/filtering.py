@@ -19,7 +19,7 @@ import numpy as np
 import polars as pl
 import pyarrow as pa
 
-from datacur.errors import OutputError, PluginError, damaged_parquet
+from datacur.errors import ManifestError, OutputError, PluginError, damaged_parquet
 from datacur.filters.base import Filter, FilterResult
 from datacur.manifest import (
     check_replaceable,
@@ -490,6 +490,7 @@ def filter_manifest_file(
             f"{target} is the input manifest: writing the kept rows over it would lose the others; "
             "choose another output (or --keep-all, which keeps every row)"
         )
+    read_from = _file_identity(path)  # the manifest is read twice: to decide, then for the output
     source, metadata = read_schema_and_metadata(path)
     names = source.names
     rows_of = f"{path}: the manifest's rows"  # what a decoding error (damaged_parquet) names
@@ -531,11 +532,32 @@ def filter_manifest_file(
     query = pl.concat([*scanned, decisions.lazy()], how="horizontal")
     if not keep_all:
         query = query.filter(pl.col("kept")).drop("kept")
+
+    def unchanged_input() -> None:  # a manifest replaced meanwhile would pair rows with others' decisions
+        if _file_identity(path) != read_from:
+            raise ManifestError(
+                f"{path} changed while it was being filtered (rewritten by another process?); "
+                f"nothing was written to {target}: run the filter again"
+            )
+
     try:
-        sink_manifest(query, target, schema, with_lineage(metadata, step))
-    except pl.exceptions.ComputeError as error:  # a write error is an OutputError by now
-        raise damaged_parquet(rows_of, error) from None
+        sink_manifest(query, target, schema, with_lineage(metadata, step), before_replace=unchanged_input)
+    except pl.exceptions.PolarsError as error:
+        unchanged_input()  # one of another length fails the query itself (a ShapeError)
+        if not isinstance(error, pl.exceptions.ComputeError):
+            raise
+        raise damaged_parquet(rows_of, error) from None  # a write error is an OutputError by now
     return FilterRun(target, report)
+
+
+def _file_identity(path: Path) -> tuple[int, int, int, int] | None:
+    """(device, inode, size, modification time in ns) of the file, None if it is gone: a datacur
+    manifest is replaced by a rename (a new inode), and any rewrite in place changes the time."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return None
+    return stat.st_dev, stat.st_ino, stat.st_size, stat.st_mtime_ns
 
 
 class FilterRun(NamedTuple):

@@ -10,7 +10,7 @@ import base64
 import io
 import json
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from types import TracebackType
@@ -400,11 +400,17 @@ def write_manifest(
 
 
 def sink_manifest(
-    query: pl.LazyFrame, path: str | os.PathLike[str], schema: pa.Schema, metadata: dict[str, Any]
+    query: pl.LazyFrame,
+    path: str | os.PathLike[str],
+    schema: pa.Schema,
+    metadata: dict[str, Any],
+    before_replace: Callable[[], None] | None = None,
 ) -> Path:
     """Stream the rows of the polars `query` into a manifest at `path` atomically, as ManifestWriter
     would write them (the same Arrow schema, upgraded, with the contract's plain types, and the
     same metadata); returns the path. `schema`: the Arrow schema of the rows, in column order.
+    `before_replace` runs once the rows are written, before they replace `path`: an error it raises
+    leaves `path` as it was.
 
     polars' streaming Parquet sink encodes the columns on every core (pyarrow's writer encodes one
     column at a time): 306k filtered rows are written in 0.41 s instead of 0.92 s (docs/performance.md).
@@ -433,4 +439,6 @@ def sink_manifest(
             if "IO error: " not in message:
                 raise
             raise OSError(message.split("IO error: ", 1)[1]) from None  # atomic_path: OutputError
+        if before_replace is not None:
+            before_replace()
     return Path(path)

@@ -513,3 +513,40 @@ def test_a_filters_warning_is_reported_with_its_name_and_kept_in_the_report():
     assert report.to_dict()["warnings"] == ["wary: the speeds look like km/h"]
     _, quiet = filter_manifest(manifest(route_rows(frames=3)))
     assert quiet.warnings == () and quiet.to_dict()["warnings"] == []
+
+
+@pytest.mark.parametrize("rows", ["as many rows", "more rows"])
+@pytest.mark.parametrize("how", ["replaced", "rewritten in place"])
+def test_an_input_that_changes_while_it_is_filtered_writes_nothing(tmp_path, monkeypatch, how, rows):
+    # The manifest is read twice (the filters' columns, then the rest for the output); another
+    # process re-indexing it in between would pair its rows with the other file's decisions.
+    import os
+
+    from factories import synthetic, write
+
+    from datacur import filtering
+
+    raw = synthetic(routes=4, frames=30, seed=5)
+    path = write(raw, tmp_path / "raw.parquet")
+    changed = raw.reverse() if rows == "as many rows" else synthetic(routes=5, frames=30, seed=6)
+    other = write(changed, tmp_path / "other.parquet")
+    target = tmp_path / "out.parquet"
+    filtering.filter_manifest_file(path, target)  # an earlier output, to be kept
+    before = target.read_bytes()
+    decide = filtering.filter_manifest
+
+    def decide_then_reindex(*args, **kwargs):
+        decided = decide(*args, **kwargs)
+        if how == "replaced":
+            os.replace(other, path)
+        else:
+            path.write_bytes(other.read_bytes())
+        return decided
+
+    monkeypatch.setattr(filtering, "filter_manifest", decide_then_reindex)
+    with pytest.raises(ManifestError, match="changed while it was being filtered"):
+        filtering.filter_manifest_file(path, target)
+    assert target.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        {"raw.parquet", "out.parquet"} | ({"other.parquet"} if how != "replaced" else set())
+    )
