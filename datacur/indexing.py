@@ -290,22 +290,26 @@ def index_dataset(
 
     # Something is read or written from here on: pyarrow, the worker pool.
     from datacur.manifest import ManifestWriter, lineage_step, new_metadata
-    from datacur.pool import run_tasks
+    from datacur.pool import chunk_length, run_tasks
     from datacur.route_rows import RouteRows
-    from datacur.scanners.worker import from_ipc, scan_task
+    from datacur.scanners.worker import route_tables, scan_batch
 
     schema = scanner.schema()
-    jobs: list[tuple[Scanner, str, str, str | None]] = [
-        (scanner, root, route_dir, None)
+    to_read = [
+        (root, route_dir, None)
         for (root, route_dir, _), same in zip(routes, unchanged, strict=True)
         if not same
     ]
     route_infos: list[dict[str, Any]] = []
     # A worker costs ~0.3-0.5 s to start, a route ~20 ms to read: a re-index that reads a handful of
     # routes reads them here, unless --workers asks otherwise.
-    workers = max(1, min(workers or min(available_cores(), len(jobs) // 8), len(jobs)))
+    workers = max(1, min(workers or min(available_cores(), len(to_read) // 8), len(to_read)))
     builtin_scanner = type(scanner).__module__.startswith("datacur.")
-    results = run_tasks(scan_task, jobs, workers, builtin_scanner)
+    # The routes go to the workers in batches (chunks of one batch), each sent back as one message.
+    size = chunk_length(len(to_read), workers)
+    jobs = [(scanner, to_read[i : i + size]) for i in range(0, len(to_read), size)]
+    batches = run_tasks(scan_batch, jobs, workers, builtin_scanner, chunk_size=1)
+    results = route_tables(batches, schema)
     old_rows = RouteRows(output) if any(unchanged) else None
     try:
         with ManifestWriter(output, schema) as writer:
@@ -318,7 +322,7 @@ def index_dataset(
                 else:
                     _, rows, info = next(results)
                     if rows is not None:
-                        writer.write(from_ipc(rows, schema))
+                        writer.write(rows)
                     counts.routes_read += 1
                 route_infos.append(info)
                 _count(counts, info)
@@ -345,7 +349,8 @@ def index_dataset(
             metadata = new_metadata(fmt, root_texts, scanner.fps, route_infos, [step])
             writer.metadata = {**metadata, **{k: v for k, v in identity.items() if v}}
     finally:
-        results.close()  # stops the worker processes, also after an error
+        results.close()
+        batches.close()  # stops the worker processes, also after an error
         if old_rows is not None:
             old_rows.close()
     seconds = time.perf_counter() - started  # including the last row group's write

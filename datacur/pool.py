@@ -56,7 +56,11 @@ def _interrupts_held() -> Iterator[None]:
 
 
 def run_tasks(
-    task: Callable[[Job], Result], jobs: Sequence[Job], workers: int, builtin: bool = True
+    task: Callable[[Job], Result],
+    jobs: Sequence[Job],
+    workers: int,
+    builtin: bool = True,
+    chunk_size: int | None = None,
 ) -> Generator[Result, None, None]:
     """Results of `task` over `jobs`, in order, from `workers` spawned worker processes (in this
     process when workers == 1; never more than the chunks of jobs sent to them, all started at the
@@ -66,7 +70,9 @@ def run_tasks(
     A worker that dies (killed, out of memory) is a ScanError, not a hang: the executor notices a
     worker process gone, where multiprocessing.Pool would quietly replace it and wait forever, and
     _chunk_results catches the one death the executor misses (in the middle of sending a result).
-    Closing the generator early (an error, Ctrl-C) terminates the workers.
+    Closing the generator early (an error, Ctrl-C) terminates the workers. Jobs go to the workers
+    `chunk_size` at a time (one message each way per chunk); by default up to 8, fewer when there
+    are fewer than 64 jobs per worker.
     """
     if workers == 1:
         yield from map(task, jobs)
@@ -75,7 +81,7 @@ def run_tasks(
     context = multiprocessing.get_context("spawn")
     executor: ProcessPoolExecutor | None = None
     finished = False
-    size = max(1, min(8, len(jobs) // (workers * 8)))
+    size = chunk_size or chunk_length(len(jobs), workers)
     starts = range(0, len(jobs), size)
     try:
         with _interrupts_held():  # the executor spawns its workers at the first submit
@@ -110,6 +116,12 @@ def run_tasks(
                 executor.shutdown(wait=True)
             else:
                 _stop_workers(executor)  # shuts the executor down too
+
+
+def chunk_length(jobs: int, workers: int) -> int:
+    """How many of `jobs` to send to a worker at a time: up to 8, and at least 8 chunks per worker
+    (so that the last chunks, the ones that keep a worker busy while the other is done, are short)."""
+    return max(1, min(8, jobs // (workers * 8)))
 
 
 def _spawn_all_at_first_submit(executor: ProcessPoolExecutor) -> None:

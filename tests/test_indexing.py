@@ -538,7 +538,7 @@ def test_a_route_table_travels_as_a_bare_batch_when_it_has_the_declared_schema()
     chunked = pa.concat_tables([table.slice(0, 1), table.slice(1, 1)])  # two chunks: one batch sent
     for rows in (table, chunked):
         data = to_ipc(rows, schema)
-        assert data[:1] == BATCH and from_ipc(data, schema).equals(table)
+        assert data[0] == BATCH and from_ipc(data, schema).equals(table)
     with pytest.raises(ValueError, match="needs the schema"):
         from_ipc(to_ipc(table, schema))
     other = table.append_column("extra", pa.array([1, 2]))  # a scanner's own columns: a stream
@@ -547,7 +547,99 @@ def test_a_route_table_travels_as_a_bare_batch_when_it_has_the_declared_schema()
     dictionary = pa.table({"route": pa.array(["a", "b"]).dictionary_encode()}, schema=coded)
     for rows, declared in ((other, schema), (empty, schema), (dictionary, coded), (table, None)):
         data = to_ipc(rows, declared)
-        assert data[:1] == STREAM and from_ipc(data, declared).equals(rows)
+        assert data[0] == STREAM and from_ipc(data, declared).equals(rows)
+
+
+class _TogetherFails:
+    """The PDM-Lite scanner, except that reading routes together raises and one route cannot be
+    read at all (scan_batch must then read them one by one and record that one as failed)."""
+
+    name, fps, params = "pdm-lite", 4.0, ()
+
+    def __init__(self, broken):
+        from datacur.scanners.pdm_lite import SCANNER
+
+        self.scanner, self.broken = SCANNER, broken
+
+    def schema(self):
+        return self.scanner.schema()
+
+    def fingerprint(self, route_dir):
+        return self.scanner.fingerprint(route_dir)
+
+    def scan_route(self, root, route_dir):
+        if route_dir.name == self.broken:
+            raise OSError("broken disk")
+        return self.scanner.scan_route(root, route_dir)
+
+    def scan_routes(self, routes):
+        raise RuntimeError("not together")
+
+
+class _OwnColumns:
+    """A third-party scanner without scan_routes whose tables differ in schema and length."""
+
+    name, fps, params = "own", 10.0, ()
+
+    def schema(self):
+        import pyarrow as pa
+
+        return pa.schema([("route", pa.string()), ("frame", pa.int32())])
+
+    def fingerprint(self, route_dir):
+        return "f"
+
+    def scan_route(self, root, route_dir):
+        import pyarrow as pa
+
+        from datacur.scanners import RouteScan
+
+        n = int(route_dir.name)
+        table = pa.table({"route": [route_dir.name] * n, "frame": pa.array(range(n), pa.int32())})
+        if n % 3 == 2:  # a column of its own: another schema, sent as its own message
+            table = table.append_column("extra", pa.array([1.5] * n))
+        return RouteScan(table, {"route": route_dir.name, "frames": n, "error": None})
+
+
+def test_a_batch_of_routes_comes_back_route_by_route(dataset, tmp_path):
+    from datacur.scanners.pdm_lite import SCANNER
+    from datacur.scanners.worker import route_tables, scan_batch
+
+    routes = [str(route) for route in SCANNER.find_routes(dataset)]
+    batch = [(str(dataset), route, None) for route in routes]
+    schema = SCANNER.schema()
+    for scanner in (SCANNER, _TogetherFails(broken=os.path.basename(routes[1]))):
+        back = list(route_tables(iter([scan_batch((scanner, batch))]), schema))
+        assert [kind for kind, _, _ in back] == [
+            "scanned",
+            "failed" if scanner is not SCANNER else "scanned",
+            "scanned",
+        ]
+        for route, (kind, table, info) in zip(routes, back, strict=True):
+            if kind == "failed":
+                assert table is None and info["error"] == "route could not be read: broken disk"
+                continue
+            alone = SCANNER.scan_route(dataset, type(dataset)(route))
+            assert info == alone.info
+            assert (table is None) == (alone.table.num_rows == 0)
+            assert table is None or table.equals(alone.table)
+
+    # a third-party scanner's tables: several schemas, empty ones, in two batches
+    for n in range(8):
+        (tmp_path / "own" / str(n)).mkdir(parents=True)
+    own = _OwnColumns()
+    folders = [str(tmp_path / "own" / str(n)) for n in (0, 2, 1, 3, 5, 4, 0, 2, 7, 6)]
+    batches = [
+        (own, [(str(tmp_path), f, None) for f in folders[:6]]),
+        (own, [(str(tmp_path), f, None) for f in folders[6:]]),
+    ]
+    results = [scan_batch(b) for b in batches]
+    assert len(results[0][0]) == 4  # messages: (0 rows: none) 2+ | 1, 3 | 5+ | 4
+    back = list(route_tables(iter(results), own.schema()))
+    for folder, (kind, table, info) in zip(folders, back, strict=True):
+        expected = own.scan_route(tmp_path, type(tmp_path)(folder)).table
+        assert kind == "scanned" and info["frames"] == expected.num_rows
+        assert (table is None) if expected.num_rows == 0 else table.equals(expected)
 
 
 def test_a_worker_killed_while_sending_a_result_fails_the_run_instead_of_hanging(tmp_path):

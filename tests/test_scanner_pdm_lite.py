@@ -481,3 +481,58 @@ def test_boxes_are_read_only_for_frames_reacting_to_an_object_with_points(tmp_pa
     assert [row["reaction_kind"] for row in rows] == ["vehicle", None, "traffic_light", "stop_sign"]
     assert [row["reaction_points"] for row in rows] == [9, None, None, None]
     assert [row["reaction_object_id"] for row in rows] == [216, None, 216, 216]
+
+
+# --- routes read together (scan_routes, what index workers call): the same rows as one by one ----
+
+
+def scanned_together(routes, monkeypatch):
+    """SCANNER.scan_routes(routes), and how many tables it built."""
+    import datacur.scanners.pdm_lite_scan as scan_module
+
+    built = []
+    real = scan_module.build_table
+    monkeypatch.setattr(scan_module, "build_table", lambda *a: built.append(1) or real(*a))
+    return SCANNER.scan_routes(routes), len(built)
+
+
+def assert_same_scans(together, routes):
+    assert len(together) == len(routes)
+    for scan_, (root, route_dir) in zip(together, routes, strict=True):
+        alone = SCANNER.scan_route(root, route_dir)
+        assert scan_.table.schema == alone.table.schema
+        assert scan_.table.equals(alone.table), route_dir
+        assert scan_.info == alone.info
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_routes_read_together_give_the_rows_each_gives_alone(make_dataset, monkeypatch, seed):
+    # short routes (built together), long ones (alone), empty and broken ones (faults), in the
+    # order find_routes gives and shuffled
+    root = make_dataset(routes=14, seed=seed, faults=True, frames=(1, 150))
+    routes = [(root, route) for route in SCANNER.find_routes(root)]
+    for order in (routes, list(np.random.default_rng(seed).permutation(len(routes)))):
+        chosen = order if order is routes else [routes[i] for i in order]
+        together, tables = scanned_together(chosen, monkeypatch)
+        assert tables < len(chosen)  # some were built together
+        assert_same_scans(together, chosen)
+
+
+def test_odd_values_of_one_route_read_together_stay_in_their_rows(tmp_path, monkeypatch):
+    # a value that does not fit its column becomes null in its own row, not in the other routes'
+    write_route(tmp_path, ROUTE, frames=3, results=results())
+    write_route(
+        tmp_path, "Accident/Town01_Rep0_odd_route1_01_01_00_00_00", frames=2, steer="left", command=2**70
+    )
+    write_route(tmp_path, "Town02_Rep1_root_route2_01_01_00_00_00", frames=4, results=results("Failed", 5.0))
+    empty = tmp_path / "Accident" / "FAILED_Town01_Rep0_x_route3_01_01_00_00_00"
+    empty.mkdir()
+    routes = [(tmp_path, route) for route in SCANNER.find_routes(tmp_path)]
+    together, tables = scanned_together(routes, monkeypatch)
+    assert tables == 1
+    assert_same_scans(together, routes)
+    rows = {route: scan_.table.to_pylist() for (_, route), scan_ in zip(routes, together, strict=True)}
+    odd = rows[tmp_path / "Accident/Town01_Rep0_odd_route1_01_01_00_00_00"]
+    assert [(r["steer"], r["command"]) for r in odd] == [(None, None)] * 2
+    assert all(r["steer"] is not None for r in rows[tmp_path / ROUTE])
+    assert rows[empty] == []

@@ -11,7 +11,7 @@ Reading a route is datacur.scanners.pdm_lite_scan.
 from __future__ import annotations
 
 import os
-from collections.abc import Set
+from collections.abc import Sequence, Set
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -68,6 +68,12 @@ class PdmLiteScanner(Scanner):
         from datacur.scanners.pdm_lite_scan import scan_route
 
         return scan_route(self, root, route_dir)
+
+    def scan_routes(self, routes: Sequence[tuple[Path, Path]]) -> list[RouteScan]:
+        """scan_route of each (root, route folder), their tables built as one (docs/plugins.md)."""
+        from datacur.scanners.pdm_lite_scan import scan_routes
+
+        return scan_routes(self, routes)
 
 
 SCANNER = PdmLiteScanner()

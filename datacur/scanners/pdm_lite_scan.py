@@ -6,9 +6,12 @@ datacur.scanners.pdm_lite_layout; neither imports pyarrow or msgspec.
 
 from __future__ import annotations
 
+import itertools
 import math
 import operator
 import os
+from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -73,6 +76,7 @@ class BoxRef(msgspec.Struct):
 
 
 DECODE_BOXES = msgspec.json.Decoder(list[BoxRef]).decode
+_chain = itertools.chain.from_iterable
 LABEL_KEYS = tuple(LABEL_TYPES)
 
 
@@ -178,8 +182,90 @@ def _read(
     return measurements, None
 
 
+@dataclass
+class _RouteRows:
+    """A route's rows as Python values, before they become Arrow columns (build_route_tables)."""
+
+    frames: list[int]
+    errors: list[tuple[str, str] | None]
+    constants: dict[str, object]  # route-level columns (one value for every row)
+    paths: dict[str, list[str | None]]
+    columns: dict[str, list[Any]]
+    routes: list[Any]  # each frame's decoded `route` (checkpoints), None for an invalid frame
+
+
 def scan_route(scanner: Scanner, root: Path, route_dir: Path) -> RouteScan:
     """Read one route folder (PdmLiteScanner.scan_route): its rows and its entry of the routes table."""
+    rows, info = _read_route(root, route_dir)
+    return RouteScan(build_route_tables(scanner.schema(), [rows])[0], info)
+
+
+def scan_routes(scanner: Scanner, routes: Sequence[tuple[Path, Path]]) -> list[RouteScan]:
+    """scan_route of each (root, route folder) (PdmLiteScanner.scan_routes), the tables of short
+    routes built together and sliced per route: a route's ~70 Arrow arrays, its paths and its
+    checkpoints cost ~0.65 ms to build however few its rows, a quarter of the 2.4 ms a 19-frame
+    route takes in all (one process, 600 routes of the 5,000-route set)."""
+    schema = scanner.schema()
+    scans: list[RouteScan] = []
+    group: list[tuple[_RouteRows, dict[str, Any]]] = []  # routes read, their table not yet built
+
+    def build() -> None:
+        tables = build_route_tables(schema, [rows for rows, _ in group])
+        scans.extend(RouteScan(table, info) for table, (_, info) in zip(tables, group, strict=True))
+        group.clear()
+
+    for root, route_dir in routes:
+        group.append(_read_route(root, route_dir))
+        # built while the values are fresh in the CPU caches: a long route at once, short ones
+        # together once they add up to TABLE_ROWS rows
+        if sum(len(rows.frames) for rows, _ in group) >= TABLE_ROWS:
+            build()
+    if group:
+        build()
+    return scans
+
+
+#: Rows from which scan_routes builds the table of the routes read so far. A table costs ~0.4 ms
+#: whatever its length (its ~70 arrays), the rest grows with the rows, and a table of several
+#: routes costs a little more per row (route constants as values, not pa.repeat): routes shorter
+#: than this are built together, longer ones alone.
+TABLE_ROWS = 128
+
+
+def build_route_tables(schema: pa.Schema, routes: Sequence[_RouteRows]) -> list[pa.Table]:
+    """The table of each route's rows, as slices of one table built for all of them."""
+    if len(routes) == 1:  # the route constants as repeated scalars (build_table's route_values)
+        (rows,) = routes
+        constants, values = rows.constants, {}
+    else:  # one value per row, over the routes
+        constants = {}
+        values = {
+            name: list(_chain(itertools.repeat(r.constants[name], len(r.frames)) for r in routes))
+            for name in routes[0].constants
+        }
+    columns = {name: _joined([r.columns[name] for r in routes]) for name in routes[0].columns}
+    columns["checkpoints"] = points_array(_joined([r.routes for r in routes]), validated=True)
+    table = build_table(
+        schema,
+        _joined([r.frames for r in routes]),
+        _joined([r.errors for r in routes]),
+        constants,
+        {name: _joined([r.paths[name] for r in routes]) for name in routes[0].paths},
+        {**columns, **values},
+    )
+    if len(routes) == 1:
+        return [table]
+    offsets = itertools.accumulate((len(r.frames) for r in routes), initial=0)
+    return [table.slice(offset, len(r.frames)) for offset, r in zip(offsets, routes, strict=False)]
+
+
+def _joined(lists: list[list[Any]]) -> list[Any]:
+    """The lists one after the other (the one list itself when there is one)."""
+    return lists[0] if len(lists) == 1 else list(_chain(lists))
+
+
+def _read_route(root: Path, route_dir: Path) -> tuple[_RouteRows, dict[str, Any]]:
+    """A route folder's rows (as Python values) and its entry of the routes table."""
     relative = Path(route_dir).relative_to(root)
     route = manifest_text(relative.as_posix())  # names that are not UTF-8 escaped (walk.py)
     name = Path(route_dir).name
@@ -215,11 +301,10 @@ def scan_route(scanner: Scanner, root: Path, route_dir: Path) -> RouteScan:
     fingerprint = full_fingerprint(listing, dict(sorted(stats.items())), results_stat) if fresh else settled
     disk_bytes = _disk_bytes(route_dir, sensors, stats, results_stat)
 
-    checkpoints = points_array([m.route for m in parsed], validated=True)
     frame_columns = _frame_columns(parsed)
     with Folder(f"{route_dir}/boxes") as boxes:
         frame_columns |= _reactions(frame_columns, boxes, sensors["boxes"], frames)
-    route_values = {
+    constants = {
         "root": manifest_text(str(root)),
         "route": route,
         "scenario": scenario,
@@ -235,14 +320,7 @@ def scan_route(scanner: Scanner, root: Path, route_dir: Path) -> RouteScan:
     paths = {
         column: _paths(f"{route}/{folder}/", sensors[folder], frames) for folder, _, column in SENSOR_FOLDERS
     }
-    table = build_table(
-        scanner.schema(),
-        frames,
-        errors,
-        route_values,
-        paths,
-        {**frame_columns, "checkpoints": checkpoints},
-    )
+    rows = _RouteRows(frames, errors, constants, paths, frame_columns, [m.route for m in parsed])
     route_error = results_error
     if not frames:
         route_error = "empty route folder" if not os.listdir(route_dir) else "no frames found"
@@ -273,16 +351,14 @@ def scan_route(scanner: Scanner, root: Path, route_dir: Path) -> RouteScan:
         "undecodable_names": undecodable_names(list(relative.parts))
         + sum(undecodable_names(names) for names in listing.values()),
     }
-    return RouteScan(table, info)
+    return rows, info
 
 
-def _paths(prefix: str, names: dict[int, str], frames: list[int]) -> pa.Array:
-    """`prefix + name` of each frame's file, null where the folder lacks the frame."""
+def _paths(prefix: str, names: dict[int, str], frames: list[int]) -> list[str | None]:
+    """`prefix + name` of each frame's file, None where the folder lacks the frame."""
     if len(names) == len(frames):  # the folder has every frame (the frames are the union of folders)
-        return pa.array([prefix + names[frame] for frame in frames], pa.string())
-    return pa.array(
-        [None if (name := names.get(frame)) is None else prefix + name for frame in frames], pa.string()
-    )
+        return [prefix + names[frame] for frame in frames]
+    return [None if (name := names.get(frame)) is None else prefix + name for frame in frames]
 
 
 def _disk_bytes(

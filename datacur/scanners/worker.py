@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import gc
 import signal
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -13,20 +13,28 @@ import pyarrow as pa
 
 from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.pandas_probe import skip_pyarrow_pandas_probe
-from datacur.scanners import Scanner
+from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.walk import manifest_text, undecodable_names
 
 Job = TypeVar("Job")
 Result = TypeVar("Result")
 
+#: What a message holds (its first item): a bare IPC record batch of the scanner's declared
+#: schema, or an IPC stream that carries its own schema.
+BATCH, STREAM = "batch", "stream"
+#: A table as it travels from a worker: (BATCH or STREAM, the IPC bytes). A pair rather than a
+#: marker byte before the bytes: prefixing 280 KB (a 200-frame route) costs a copy.
+Message = tuple[str, bytes]
 
-def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | None, dict[str, Any]]:
-    """Worker: read one route, unless its fingerprint matches the one in the previous manifest.
 
-    Returns (kind, rows, info): kind is scanned / reused / failed; rows is the route's table as an
-    Arrow IPC stream (about 10x cheaper to send between processes than a pickled table).
-    A scanner may put the fingerprint in `info` itself (taken from the listing it reads anyway, before
-    reading the files); otherwise it is asked for one.
+def scan_task(
+    task: tuple[Scanner, str, str, str | None],
+) -> tuple[str, pa.Table | None, dict[str, Any]]:
+    """Read one route, unless its fingerprint matches the one in the previous manifest.
+
+    Returns (kind, rows, info): kind is scanned / reused / failed; rows is the route's table (None
+    unless scanned). A scanner may put the fingerprint in `info` itself (taken from the listing it
+    reads anyway, before reading the files); otherwise it is asked for one.
     """
     scanner, root, route_dir, old_fingerprint = task
     gc.disable()  # parsed frames are plain trees of many small objects: collecting them is wasted time
@@ -49,7 +57,92 @@ def scan_task(task: tuple[Scanner, str, str, str | None]) -> tuple[str, bytes | 
         return "failed", None, info
     finally:
         gc.enable()
-    return "scanned", to_ipc(scan.table, scanner.schema()), scan.info
+    return "scanned", scan.table, scan.info
+
+
+#: What scan_batch returns: the batch's rows as IPC messages (to_ipc) and, per route in order,
+#: (kind, number of rows, info); a route's rows are the next that many rows of the messages.
+BatchResult = tuple[list[Message], list[tuple[str, int, dict[str, Any]]]]
+
+
+def scan_batch(batch: tuple[Scanner, Sequence[tuple[str, str, str | None]]]) -> BatchResult:
+    """Worker: read a batch of routes ((root, route folder, old fingerprint) each), with the
+    scanner's `scan_routes` when it has one (the PDM-Lite scanner builds one table for several
+    short routes), else scan_task route by route. The tables go back as few messages: those of
+    consecutive routes with one schema concatenated, up to MESSAGE_ROWS rows (a message costs ~50
+    us to write and read, a 19-frame route ~2 ms to read). route_tables cuts them back into
+    routes."""
+    scanner, routes = batch
+    together = _scan_together(scanner, routes)
+    scans: list[RouteScan | None] = list(together) if together else [None] * len(routes)
+    tables: list[pa.Table] = []
+    results = []
+    for task, scan in zip(routes, scans, strict=True):
+        kind, table, info = ("scanned", scan.table, scan.info) if scan else scan_task((scanner, *task))
+        rows = table.num_rows if table is not None else 0
+        if table is not None and rows:
+            tables.append(table)
+        results.append((kind, rows, info))
+    schema = scanner.schema()
+    messages = []
+    run: list[pa.Table] = []  # consecutive tables of one schema, up to MESSAGE_ROWS rows in all
+    for table in tables:
+        if run and (
+            sum(t.num_rows for t in run) + table.num_rows > MESSAGE_ROWS
+            or not table.schema.equals(run[0].schema)
+        ):
+            messages.append(to_ipc(run[0] if len(run) == 1 else pa.concat_tables(run), schema))
+            run = []
+        run.append(table)
+    if run:
+        messages.append(to_ipc(run[0] if len(run) == 1 else pa.concat_tables(run), schema))
+    return messages, results
+
+
+#: Rows up to which the tables of consecutive routes go as one message (concatenated: a copy). A
+#: message costs ~50 us to write and read whatever its size, and a short route's table is small.
+MESSAGE_ROWS = 256
+
+
+def _scan_together(scanner: Scanner, routes: Sequence[tuple[str, str, str | None]]) -> list[RouteScan] | None:
+    """The scanner's `scan_routes` of the batch (one table built for all its routes), for a
+    scanner that has one and routes to read regardless of their fingerprint; None (scan_task route
+    by route) otherwise, and when it raises, so that one route that cannot be read is recorded as
+    failed and the others read."""
+    scan_routes = getattr(scanner, "scan_routes", None)
+    if scan_routes is None or len(routes) < 2 or any(old is not None for _, _, old in routes):
+        return None
+    gc.disable()
+    try:
+        scans: list[RouteScan] = scan_routes([(Path(root), Path(route_dir)) for root, route_dir, _ in routes])
+        if len(scans) != len(routes):
+            return None
+        for scan, (_, route_dir, _) in zip(scans, routes, strict=True):
+            if "fingerprint" not in scan.info:
+                scan.info["fingerprint"] = scanner.fingerprint(Path(route_dir))
+    except Exception:
+        return None
+    finally:
+        gc.enable()
+    return scans
+
+
+def route_tables(
+    batches: Iterator[BatchResult], schema: pa.Schema
+) -> Generator[tuple[str, pa.Table | None, dict[str, Any]], None, None]:
+    """(kind, rows, info) per route from scan_batch results, in order; rows are slices of the
+    batch's messages (from_ipc), None for a route without rows."""
+    for messages, results in batches:
+        tables = [from_ipc(message, schema) for message in messages]
+        current, offset = 0, 0
+        for kind, rows, info in results:
+            piece = None
+            if rows:
+                while offset == tables[current].num_rows:  # this route's rows start the next message
+                    current, offset = current + 1, 0
+                piece = tables[current].slice(offset, rows)
+                offset += rows
+            yield kind, piece, info
 
 
 def init_worker(builtin_scanner: bool = False) -> None:
@@ -76,13 +169,9 @@ def run_chunk(task: Callable[[Job], Result], jobs: Sequence[Job]) -> list[Result
     return [task(job) for job in jobs]
 
 
-#: The first byte of a route's message: a bare IPC record batch of the scanner's declared schema,
-#: or an IPC stream that carries its own schema.
-BATCH, STREAM = b"B", b"S"
-
-
-def to_ipc(table: pa.Table, schema: pa.Schema | None = None) -> bytes:
-    """A route's table as bytes for the main process, which reads them with from_ipc(data, schema).
+def to_ipc(table: pa.Table, schema: pa.Schema | None = None) -> Message:
+    """A table (a batch of routes', scan_batch) as a message for the main process, which reads it
+    with from_ipc(message, schema).
 
     A table of `schema` (the scanner's declared schema, which the main process knows too) goes as
     one bare record batch: for a 19-frame route, 21 + 24 us to write and read against 54 + 82 us
@@ -91,20 +180,37 @@ def to_ipc(table: pa.Table, schema: pa.Schema | None = None) -> bytes:
     """
     if schema is not None and table.num_rows and table.schema.equals(schema, check_metadata=False):
         batches = table.combine_chunks().to_batches()
-        if len(batches) == 1 and not any(pa.types.is_dictionary(field.type) for field in schema):
-            message: bytes = batches[0].serialize().to_pybytes()
-            return BATCH + message
+        if len(batches) == 1 and not _has_dictionary(schema):
+            return BATCH, batches[0].serialize().to_pybytes()
     sink = pa.BufferOutputStream()
     with pa.ipc.new_stream(sink, table.schema) as writer:
         writer.write_table(table)
-    data: bytes = STREAM + sink.getvalue().to_pybytes()
-    return data
+    return STREAM, sink.getvalue().to_pybytes()
 
 
-def from_ipc(data: bytes, schema: pa.Schema | None = None) -> pa.Table:
-    """The table to_ipc(table, schema) made `data` from; `schema` is needed for a bare batch."""
-    body = pa.py_buffer(memoryview(data)[1:])
-    if data[:1] == BATCH:
+#: _has_dictionary's answers by schema id, each with its schema (so that the id is not reused).
+_DICTIONARY: dict[int, tuple[pa.Schema, bool]] = {}
+
+
+def _has_dictionary(schema: pa.Schema) -> bool:
+    """Does `schema` have a dictionary column? Remembered per schema object: iterating a schema of
+    68 fields makes 68 Field objects (~50 us; hashing one costs more), once per message otherwise."""
+    entry = _DICTIONARY.get(id(schema))
+    if entry is None or entry[0] is not schema:
+        if len(_DICTIONARY) >= 64:
+            _DICTIONARY.clear()
+        entry = _DICTIONARY[id(schema)] = (
+            schema,
+            any(pa.types.is_dictionary(field.type) for field in schema),
+        )
+    return entry[1]
+
+
+def from_ipc(message: Message, schema: pa.Schema | None = None) -> pa.Table:
+    """The table to_ipc(table, schema) made `message` from; `schema` is needed for a bare batch."""
+    kind, data = message
+    body = pa.py_buffer(data)
+    if kind == BATCH:
         if schema is None:
             raise ValueError("a bare record batch needs the schema it was written with")
         return pa.Table.from_batches([pa.ipc.read_record_batch(body, schema)])
