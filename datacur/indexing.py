@@ -288,30 +288,33 @@ def index_dataset(
             **dataclasses.asdict(counts),
         )
 
-    # Something is read or written from here on: pyarrow, the worker pool.
-    from datacur.manifest import ManifestWriter, lineage_step, new_metadata
+    # Something is read or written from here on: the worker pool, pyarrow.
     from datacur.pool import chunk_length, run_tasks
-    from datacur.route_rows import RouteRows
     from datacur.scanners.worker import route_tables, scan_batch
 
-    schema = scanner.schema()
     to_read = [
         (root, route_dir, None)
         for (root, route_dir, _), same in zip(routes, unchanged, strict=True)
         if not same
     ]
-    route_infos: list[dict[str, Any]] = []
     # A worker costs ~0.3-0.5 s to start, a route ~20 ms to read: a re-index that reads a handful of
     # routes reads them here, unless --workers asks otherwise.
     workers = max(1, min(workers or min(available_cores(), len(to_read) // 8), len(to_read)))
     builtin_scanner = type(scanner).__module__.startswith("datacur.")
     # The routes go to the workers in batches (chunks of one batch), each sent back as one message.
+    # The workers start now and import what they need while this process imports pyarrow.
     size = chunk_length(len(to_read), workers)
     jobs = [(scanner, to_read[i : i + size]) for i in range(0, len(to_read), size)]
     batches = run_tasks(scan_batch, jobs, workers, builtin_scanner, chunk_size=1)
-    results = route_tables(batches, schema)
-    old_rows = RouteRows(output) if any(unchanged) else None
+    old_rows = None
     try:
+        from datacur.manifest import ManifestWriter, lineage_step, new_metadata
+        from datacur.route_rows import RouteRows
+
+        schema = scanner.schema()
+        results = route_tables(batches, schema)
+        route_infos: list[dict[str, Any]] = []
+        old_rows = RouteRows(output) if any(unchanged) else None
         with ManifestWriter(output, schema) as writer:
             for done, (key, same) in enumerate(zip(keys, unchanged, strict=True), start=1):
                 if same and old_rows is not None:
@@ -349,7 +352,6 @@ def index_dataset(
             metadata = new_metadata(fmt, root_texts, scanner.fps, route_infos, [step])
             writer.metadata = {**metadata, **{k: v for k, v in identity.items() if v}}
     finally:
-        results.close()
         batches.close()  # stops the worker processes, also after an error
         if old_rows is not None:
             old_rows.close()

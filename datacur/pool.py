@@ -73,8 +73,27 @@ def run_tasks(
     Closing the generator early (an error, Ctrl-C) terminates the workers. Jobs go to the workers
     `chunk_size` at a time (one message each way per chunk); by default up to 8, fewer when there
     are fewer than 64 jobs per worker.
+
+    The workers are started and every chunk submitted by this call, not at the first result: a
+    spawned worker takes ~0.3 s to import what it needs, which it does while the caller goes on
+    (`datacur index` imports pyarrow and opens its output meanwhile). So the caller must close the
+    generator (try / finally) even if it never takes a result: that stops the workers.
     """
+    results = _results(task, jobs, workers, builtin, chunk_size)
+    next(results)  # up to its first yield: the workers started, the chunks submitted
+    return results
+
+
+def _results(
+    task: Callable[[Job], Result],
+    jobs: Sequence[Job],
+    workers: int,
+    builtin: bool,
+    chunk_size: int | None,
+) -> Generator[Any, None, None]:
+    """run_tasks' generator: yields None once everything is submitted, then the results."""
     if workers == 1:
+        yield None
         yield from map(task, jobs)
         return
     # spawn, not fork: the parent may hold polars/arrow thread pools, which do not survive a fork.
@@ -100,6 +119,7 @@ def run_tasks(
                 # (OSError "handle is closed", or ValueError "bad value(s) in fds_to_keep" from the
                 # spawn, given a closed descriptor)
                 raise BrokenProcessPool(str(error)) from error
+        yield None  # run_tasks returns here
         chunks.reverse()  # popped in order, so a chunk's results are let go once yielded
         while chunks:
             yield from _chunk_results(executor, chunks.pop())

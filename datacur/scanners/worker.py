@@ -7,14 +7,15 @@ import gc
 import signal
 from collections.abc import Callable, Generator, Iterator, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
-
-import pyarrow as pa
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.pandas_probe import skip_pyarrow_pandas_probe
 from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.walk import manifest_text, undecodable_names
+
+if TYPE_CHECKING:  # imported where used: the main process starts its workers before it needs pyarrow
+    import pyarrow as pa
 
 Job = TypeVar("Job")
 Result = TypeVar("Result")
@@ -72,6 +73,8 @@ def scan_batch(batch: tuple[Scanner, Sequence[tuple[str, str, str | None]]]) -> 
     consecutive routes with one schema concatenated, up to MESSAGE_ROWS rows (a message costs ~50
     us to write and read, a 19-frame route ~2 ms to read). route_tables cuts them back into
     routes."""
+    import pyarrow as pa
+
     scanner, routes = batch
     together = _scan_together(scanner, routes)
     scans: list[RouteScan | None] = list(together) if together else [None] * len(routes)
@@ -158,6 +161,8 @@ def init_worker(builtin_scanner: bool = False) -> None:
     dump_stacks_on_sigusr1()  # as in the main process
     if builtin_scanner:
         skip_pyarrow_pandas_probe()
+    import pyarrow  # noqa: F401  (every task needs it: imported before the freeze)
+
     # the imports' objects stay for the worker's life: the collector need not walk them again (nor
     # at exit, which the main process waits for)
     gc.freeze()
@@ -178,6 +183,8 @@ def to_ipc(table: pa.Table, schema: pa.Schema | None = None) -> Message:
     for an IPC stream, whose schema message (68 fields) is most of the work. Any other table (a
     third-party scanner's own columns, dictionary columns, no rows) goes as a stream.
     """
+    import pyarrow as pa
+
     if schema is not None and table.num_rows and table.schema.equals(schema, check_metadata=False):
         batches = table.combine_chunks().to_batches()
         if len(batches) == 1 and not _has_dictionary(schema):
@@ -195,6 +202,8 @@ _DICTIONARY: dict[int, tuple[pa.Schema, bool]] = {}
 def _has_dictionary(schema: pa.Schema) -> bool:
     """Does `schema` have a dictionary column? Remembered per schema object: iterating a schema of
     68 fields makes 68 Field objects (~50 us; hashing one costs more), once per message otherwise."""
+    import pyarrow as pa
+
     entry = _DICTIONARY.get(id(schema))
     if entry is None or entry[0] is not schema:
         if len(_DICTIONARY) >= 64:
@@ -208,6 +217,8 @@ def _has_dictionary(schema: pa.Schema) -> bool:
 
 def from_ipc(message: Message, schema: pa.Schema | None = None) -> pa.Table:
     """The table to_ipc(table, schema) made `message` from; `schema` is needed for a bare batch."""
+    import pyarrow as pa
+
     kind, data = message
     body = pa.py_buffer(data)
     if kind == BATCH:
