@@ -61,3 +61,13 @@ def worker_pid(_job: int) -> int:
     import os
 
     return os.getpid()
+
+
+def touch_and_wait(job: str) -> int:
+    """Create the file `job`, wait for the file `job + '.go'`, return the worker's process id."""
+    import os
+
+    Path(job).touch()
+    while not Path(job + ".go").exists():
+        time.sleep(0.01)
+    return os.getpid()

@@ -732,3 +732,26 @@ def test_the_pool_starts_no_more_workers_than_it_has_chunks():
     started = {child.pid for child in multiprocessing.active_children()} - before
     assert first in started and len(started) == 2
     assert len(list(results)) == 1
+
+
+def test_the_pool_starts_its_workers_when_called_and_closing_it_stops_them(tmp_path):
+    """run_tasks submits every job at the call (the workers import while the caller goes on);
+    closing the generator without taking a result stops them."""
+    import multiprocessing
+    import time
+
+    from pool_tasks import touch_and_wait
+
+    from datacur.pool import run_tasks
+
+    before = {child.pid for child in multiprocessing.active_children()}
+    jobs = [str(tmp_path / name) for name in ("a", "b")]
+    results = run_tasks(touch_and_wait, jobs, workers=2)  # no next(): the jobs run anyway
+    started = {child.pid for child in multiprocessing.active_children()} - before
+    assert len(started) == 2
+    deadline = time.monotonic() + 60
+    while not all(os.path.exists(job) for job in jobs):
+        assert time.monotonic() < deadline, "the jobs did not start before the first result was asked for"
+        time.sleep(0.01)
+    results.close()  # the jobs still wait for their .go files: stopped, not waited for
+    assert not started & {child.pid for child in multiprocessing.active_children()}
