@@ -29,6 +29,10 @@ class Scanner(Protocol):
     a class that subclasses `Scanner` inherits the empty default. No built-in scanner has any yet,
     and `datacur index` does not pass any: the declaration is there so that a scanner that needs
     options (an HDF5 layout, a Roach dataset) declares them the one way datacur knows.
+
+    A scanner may also have `scan_routes(routes) -> list[RouteScan]`, `scan_route` of each
+    (root, route folder) pair at once (docs/plugins.md); index workers call it for a batch of
+    routes when it is there (the PDM-Lite scanner builds one table for several short routes).
     """
 
     name: str
