@@ -70,6 +70,29 @@ def test_two_workers_write_the_same_manifest_as_one(make_dataset, tmp_path):
     check_manifest(tmp_path / "two.parquet")
 
 
+def test_the_manifest_holds_the_rows_each_route_scanned_alone_gives(make_dataset, tmp_path):
+    """Workers read short routes in batches (one table for several, sliced, sent as one message):
+    the manifest is still each route's own scan, in order, with one worker or two."""
+    import pyarrow as pa
+
+    from datacur.manifest import upgrade_schema
+    from datacur.scanners.pdm_lite import SCANNER
+
+    root = make_dataset(routes=40, seed=4, faults=True, frames=(1, 40))
+    routes = SCANNER.find_routes(root)
+    alone = pa.concat_tables([SCANNER.scan_route(root, route).table for route in routes])
+    expected = alone.cast(upgrade_schema(alone.schema))
+    infos = [SCANNER.scan_route(root, route).info for route in routes]
+    for workers in (1, 2):
+        out = tmp_path / f"m{workers}.parquet"
+        index_dataset([root], out, workers=workers)
+        assert read_manifest(out).to_arrow().cast(expected.schema).equals(expected)
+        indexed = {info["route"]: info for info in read_metadata(out)["routes"]}
+        for info in infos:
+            assert indexed[info["route"]]["frames"] == info["frames"]
+            assert indexed[info["route"]]["disk_bytes"] == info["disk_bytes"]
+
+
 # --- any names on disk and non-finite numbers: every frame on disk is still a row ---------------
 
 FRAME_FILE = {b"measurements": re.compile(rb"([0-9]+)\.json\.gz"), b"rgb": re.compile(rb"([0-9]+)\.jpg")}
