@@ -6,10 +6,12 @@ Rows (docs/performance.md, "How to run the issue-13 benchmarks"):
   filter   `datacur filter` on a 1M-row manifest vs the IO floor (pyarrow read + write of as many
            rows) and vs a per-row Python loop deciding the same rows; its max RSS
   pipeline `weights` and `report --compare` on the filtered 1M rows, the label-change rule per row
+  short    `datacur index` vs the read floor on 5,000 short routes (10-30 frames, with faults):
+           where the per-route costs weigh most (docs/performance.md, "Many short routes")
 Every contender is a whole command in a fresh process (bench/yardsticks.py holds the yardsticks),
 runs are interleaved and the median is printed. Absolute times on shared machines are noisy; the
 ratios are what to compare. Usage:
-    python bench/run.py [--frames 50000|500000] [--repeat 3] [--no-baseline] [--only index,filter,pipeline]
+    python bench/run.py [--frames 50000|500000] [--repeat 3] [--no-baseline] [--only index,filter,pipeline,short]
                         [--rss-1m]
 The synthetic datasets are kept in bench/out/ between runs (`make clean` removes them).
 """
@@ -41,7 +43,9 @@ SHAPES = {500_000: (2_000, 250)}
 FILTER_SOURCE_FRAMES = 50_000
 #: Above this many frames the one-process baseline runs once, not --repeat times (it takes minutes).
 BASELINE_REPEAT_FRAMES = 100_000
-GROUPS = ("index", "filter", "pipeline")
+GROUPS = ("index", "filter", "pipeline", "short")
+#: The many-short-routes set of the `short` row: routes, frames per route (uniform), seed.
+SHORT_ROUTES, SHORT_FRAMES, SHORT_SEED = 5_000, (10, 30), 3
 #: GNU time, for the max resident set size of a command (else a getrusage wrapper, see measure()).
 GNU_TIME = "/usr/bin/time"
 #: Runs a command and writes its children's max RSS (KiB) to the file named first, like `time -f %M -o`.
@@ -155,6 +159,25 @@ def make_dataset(frames: int) -> Path:
     return root
 
 
+def make_short_dataset() -> Path:
+    """bench/out/short-5000: SHORT_ROUTES routes of SHORT_FRAMES frames, with faults, as
+    `datacur synth ROOT --routes 5000 --frames 10 30 --seed 3` writes it (~1.2M files, ~95 s)."""
+    from datacur.synth import synthesize
+
+    root = OUT / f"short-{SHORT_ROUTES}"
+    stamp = root / ".complete"
+    if not stamp.exists():
+        if root.exists():
+            raise DatasetNotReady(
+                f"{root} exists without its .complete stamp: a synth is writing it, or was "
+                "interrupted (then remove the folder)"
+            )
+        print(f"synthesizing {SHORT_ROUTES:,} short routes into {root} ...", flush=True)
+        synthesize(root, routes=SHORT_ROUTES, seed=SHORT_SEED, faults=True, frames=SHORT_FRAMES)
+        stamp.touch()
+    return root
+
+
 def warm(root: Path) -> None:
     """Read every measurements file once so that both contenders start with a warm page cache."""
     for folder, _, files in os.walk(root):
@@ -179,12 +202,11 @@ def goal(met: bool) -> str:
     return "met" if met else "NOT met"
 
 
-def bench_index(frames: int, repeat: int, baseline: bool) -> None:
-    """Rows 1-2 of issue 13: datacur index / read floor, baseline / datacur index."""
-    root = make_dataset(frames)
+def index_runs(root: Path, repeat: int, base_runs: int = 0) -> tuple[list[Run], list[Run], list[float], Path]:
+    """The read floor's and `datacur index`'s runs on `root`, interleaved, after one untimed run of
+    each, the baseline's times (in the first `base_runs` rounds), and the index's output."""
     warm(root)
     output = OUT / "datacur.parquet"
-    base_runs = (repeat if frames <= BASELINE_REPEAT_FRAMES else 1) if baseline else 0
     floors, ours, base_times = [], [], []
     # One untimed run of each first: the index also lists every sensor folder, stats some of their
     # files and reads the boxes files, which `warm` leaves alone (after other disk work, a first 500k
@@ -197,31 +219,55 @@ def bench_index(frames: int, repeat: int, baseline: bool) -> None:
         output.unlink(missing_ok=True)  # no incremental reuse between repeats
         ours.append(measure([sys.executable, "-m", "datacur", "index", root, "-o", output, "-q"]))
         if run < base_runs:
-            base_seconds, base_rows = timed(baseline_index, root, OUT / "baseline.parquet")
+            base_seconds, _ = timed(baseline_index, root, OUT / "baseline.parquet")
             base_times.append(base_seconds)
+    return floors, ours, base_times, output
+
+
+def print_index_runs(floors: list[Run], ours: list[Run], output: Path, goal_ratio: float | None) -> float:
+    """The read floor's and the index's lines (with the goal, if any); the index's median time."""
     rows, files = parquet_rows(output), json.loads(floors[-1].stdout)["files"]
     floor, index = median(floors), median(ours)
-    routes, per_route = dataset_shape(frames)
-    print(
-        f"index, {frames:,} frames ({routes:,} routes x {per_route}), {os.cpu_count()} cores, median of {repeat}:"
-    )
     print(f"  read floor (read + gunzip, {os.cpu_count()} processes):  {floor:6.2f} s  ({files:,} files)")
     print(
         f"  datacur index (fresh process, all cores): {index:6.2f} s  ({rows:,} rows, "
         f"max RSS {max(r.rss_mb for r in ours):,.0f} MB)"
     )
     ratio = index / floor
+    target = f"goal <= {goal_ratio}x: {goal(ratio <= goal_ratio)}; " if goal_ratio else ""
+    print(f"  datacur index / read floor: {ratio:.2f}x  ({target}{paired(ours, floors)})")
+    return index
+
+
+def bench_index(frames: int, repeat: int, baseline: bool) -> None:
+    """Rows 1-2 of issue 13: datacur index / read floor, baseline / datacur index."""
+    root = make_dataset(frames)
+    base_runs = (repeat if frames <= BASELINE_REPEAT_FRAMES else 1) if baseline else 0
+    floors, ours, base_times, output = index_runs(root, repeat, base_runs)
+    routes, per_route = dataset_shape(frames)
     print(
-        f"  datacur index / read floor: {ratio:.2f}x  (goal <= 1.5x: {goal(ratio <= 1.5)}; "
-        f"{paired(ours, floors)})"
+        f"index, {frames:,} frames ({routes:,} routes x {per_route}), {os.cpu_count()} cores, median of {repeat}:"
     )
+    index = print_index_runs(floors, ours, output, 1.5)
     if not base_times:
         print("  baseline: not run (--no-baseline)")
         return
     base = statistics.median(base_times)
     runs = f"median of {len(base_times)}" if len(base_times) > 1 else "1 run"
-    print(f"  baseline (gzip+json+pandas, 1 process, {runs}): {base:6.2f} s  ({base_rows:,} rows)")
+    print(f"  baseline (gzip+json+pandas, 1 process, {runs}): {base:6.2f} s")
     print(f"  baseline / datacur index: {base / index:.1f}x  (goal >= 4x: {goal(base / index >= 4)})")
+
+
+def bench_short_routes(repeat: int) -> None:
+    """`datacur index` / read floor on many short routes (no goal in issue 13; docs/performance.md)."""
+    root = make_short_dataset()
+    floors, ours, _, output = index_runs(root, repeat)
+    low, high = SHORT_FRAMES
+    print(
+        f"index, {SHORT_ROUTES:,} short routes ({low}-{high} frames, with faults), "
+        f"{os.cpu_count()} cores, median of {repeat}:"
+    )
+    print_index_runs(floors, ours, output, None)
 
 
 def million_tree() -> Path:
@@ -505,6 +551,8 @@ def main() -> None:
         rows.append(lambda: filtered.append(bench_filter(args.repeat)))
     if "pipeline" in args.only:
         rows.append(lambda: bench_pipeline(filtered[0] if filtered else None))
+    if "short" in args.only:
+        rows.append(lambda: bench_short_routes(args.repeat))
     if args.rss_1m:
         rows.append(bench_index_rss_1m)
     skipped = []
