@@ -293,9 +293,7 @@ def index_dataset(
     from datacur.scanners.worker import route_tables, scan_batch
 
     to_read = [
-        (root, route_dir, None)
-        for (root, route_dir, _), same in zip(routes, unchanged, strict=True)
-        if not same
+        (root, route_dir) for (root, route_dir, _), same in zip(routes, unchanged, strict=True) if not same
     ]
     # A worker costs ~0.3-0.5 s to start, a route ~20 ms to read: a re-index that reads a handful of
     # routes reads them here, unless --workers asks otherwise.

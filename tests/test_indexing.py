@@ -606,7 +606,7 @@ def test_a_batch_of_routes_comes_back_route_by_route(dataset, tmp_path):
     from datacur.scanners.worker import route_tables, scan_batch
 
     routes = [str(route) for route in SCANNER.find_routes(dataset)]
-    batch = [(str(dataset), route, None) for route in routes]
+    batch = [(str(dataset), route) for route in routes]
     schema = SCANNER.schema()
     for scanner in (SCANNER, _TogetherFails(broken=os.path.basename(routes[1]))):
         back = list(route_tables(iter([scan_batch((scanner, batch))]), schema))
@@ -630,8 +630,8 @@ def test_a_batch_of_routes_comes_back_route_by_route(dataset, tmp_path):
     own = _OwnColumns()
     folders = [str(tmp_path / "own" / str(n)) for n in (0, 2, 1, 3, 5, 4, 0, 2, 7, 6)]
     batches = [
-        (own, [(str(tmp_path), f, None) for f in folders[:6]]),
-        (own, [(str(tmp_path), f, None) for f in folders[6:]]),
+        (own, [(str(tmp_path), f) for f in folders[:6]]),
+        (own, [(str(tmp_path), f) for f in folders[6:]]),
     ]
     results = [scan_batch(b) for b in batches]
     assert len(results[0][0]) == 4  # messages: (0 rows: none) 2+ | 1, 3 | 5+ | 4

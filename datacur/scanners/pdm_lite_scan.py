@@ -191,7 +191,7 @@ class _RouteRows:
     constants: dict[str, object]  # route-level columns (one value for every row)
     paths: dict[str, list[str | None]]
     columns: dict[str, list[Any]]
-    routes: list[Any]  # each frame's decoded `route` (checkpoints), None for an invalid frame
+    checkpoints: list[Any]  # each frame's decoded `route`, None for an invalid frame
 
 
 def scan_route(scanner: Scanner, root: Path, route_dir: Path) -> RouteScan:
@@ -244,7 +244,7 @@ def build_route_tables(schema: pa.Schema, routes: Sequence[_RouteRows]) -> list[
             for name in routes[0].constants
         }
     columns = {name: _joined([r.columns[name] for r in routes]) for name in routes[0].columns}
-    columns["checkpoints"] = points_array(_joined([r.routes for r in routes]), validated=True)
+    columns["checkpoints"] = points_array(_joined([r.checkpoints for r in routes]), validated=True)
     table = build_table(
         schema,
         _joined([r.frames for r in routes]),

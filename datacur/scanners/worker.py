@@ -28,24 +28,20 @@ BATCH, STREAM = "batch", "stream"
 Message = tuple[str, bytes]
 
 
-def scan_task(
-    task: tuple[Scanner, str, str, str | None],
-) -> tuple[str, pa.Table | None, dict[str, Any]]:
-    """Read one route, unless its fingerprint matches the one in the previous manifest.
+def scan_task(task: tuple[Scanner, str, str]) -> tuple[str, pa.Table | None, dict[str, Any]]:
+    """Read one route (scanner, root, route folder); which routes need reading, index_dataset
+    decides from their fingerprints before the workers start.
 
-    Returns (kind, rows, info): kind is scanned / reused / failed; rows is the route's table (None
-    unless scanned). A scanner may put the fingerprint in `info` itself (taken from the listing it
-    reads anyway, before reading the files); otherwise it is asked for one.
+    Returns (kind, rows, info): kind is scanned / failed; rows is the route's table (None unless
+    scanned). A scanner may put the fingerprint in `info` itself (taken from the listing it reads
+    anyway, before reading the files); otherwise it is asked for one.
     """
-    scanner, root, route_dir, old_fingerprint = task
+    scanner, root, route_dir = task
     gc.disable()  # parsed frames are plain trees of many small objects: collecting them is wasted time
     try:
-        fingerprint = scanner.fingerprint(Path(route_dir)) if old_fingerprint is not None else None
-        if fingerprint is not None and fingerprint == old_fingerprint:
-            return "reused", None, {"fingerprint": fingerprint}
         scan = scanner.scan_route(Path(root), Path(route_dir))
         if "fingerprint" not in scan.info:
-            scan.info["fingerprint"] = fingerprint or scanner.fingerprint(Path(route_dir))
+            scan.info["fingerprint"] = scanner.fingerprint(Path(route_dir))
     except Exception as error:  # a route that cannot be read at all is recorded, never fatal
         relative = Path(route_dir).relative_to(root)
         info = {
@@ -66,8 +62,8 @@ def scan_task(
 BatchResult = tuple[list[Message], list[tuple[str, int, dict[str, Any]]]]
 
 
-def scan_batch(batch: tuple[Scanner, Sequence[tuple[str, str, str | None]]]) -> BatchResult:
-    """Worker: read a batch of routes ((root, route folder, old fingerprint) each), with the
+def scan_batch(batch: tuple[Scanner, Sequence[tuple[str, str]]]) -> BatchResult:
+    """Worker: read a batch of routes ((root, route folder) each), with the
     scanner's `scan_routes` when it has one (the PDM-Lite scanner builds one table for several
     short routes), else scan_task route by route. The tables go back as few messages: those of
     consecutive routes with one schema concatenated, up to MESSAGE_ROWS rows (a message costs ~50
@@ -86,19 +82,19 @@ def scan_batch(batch: tuple[Scanner, Sequence[tuple[str, str, str | None]]]) -> 
         if table is not None and rows:
             tables.append(table)
         results.append((kind, rows, info))
-    schema = scanner.schema()
-    messages = []
-    run: list[pa.Table] = []  # consecutive tables of one schema, up to MESSAGE_ROWS rows in all
+    runs: list[list[pa.Table]] = []  # consecutive tables of one schema, up to MESSAGE_ROWS rows in all
     for table in tables:
-        if run and (
-            sum(t.num_rows for t in run) + table.num_rows > MESSAGE_ROWS
-            or not table.schema.equals(run[0].schema)
+        run = runs[-1] if runs else None
+        if (
+            run is not None
+            and sum(t.num_rows for t in run) + table.num_rows <= MESSAGE_ROWS
+            and table.schema.equals(run[0].schema)
         ):
-            messages.append(to_ipc(run[0] if len(run) == 1 else pa.concat_tables(run), schema))
-            run = []
-        run.append(table)
-    if run:
-        messages.append(to_ipc(run[0] if len(run) == 1 else pa.concat_tables(run), schema))
+            run.append(table)
+        else:
+            runs.append([table])
+    schema = scanner.schema()
+    messages = [to_ipc(run[0] if len(run) == 1 else pa.concat_tables(run), schema) for run in runs]
     return messages, results
 
 
@@ -107,20 +103,19 @@ def scan_batch(batch: tuple[Scanner, Sequence[tuple[str, str, str | None]]]) -> 
 MESSAGE_ROWS = 256
 
 
-def _scan_together(scanner: Scanner, routes: Sequence[tuple[str, str, str | None]]) -> list[RouteScan] | None:
+def _scan_together(scanner: Scanner, routes: Sequence[tuple[str, str]]) -> list[RouteScan] | None:
     """The scanner's `scan_routes` of the batch (one table built for all its routes), for a
-    scanner that has one and routes to read regardless of their fingerprint; None (scan_task route
-    by route) otherwise, and when it raises, so that one route that cannot be read is recorded as
-    failed and the others read."""
+    scanner that has one; None (scan_task route by route) otherwise, and when it raises, so that
+    one route that cannot be read is recorded as failed and the others read."""
     scan_routes = getattr(scanner, "scan_routes", None)
-    if scan_routes is None or len(routes) < 2 or any(old is not None for _, _, old in routes):
+    if scan_routes is None or len(routes) < 2:
         return None
     gc.disable()
     try:
-        scans: list[RouteScan] = scan_routes([(Path(root), Path(route_dir)) for root, route_dir, _ in routes])
+        scans: list[RouteScan] = scan_routes([(Path(root), Path(route_dir)) for root, route_dir in routes])
         if len(scans) != len(routes):
             return None
-        for scan, (_, route_dir, _) in zip(scans, routes, strict=True):
+        for scan, (_, route_dir) in zip(scans, routes, strict=True):
             if "fingerprint" not in scan.info:
                 scan.info["fingerprint"] = scanner.fingerprint(Path(route_dir))
     except Exception:
@@ -195,24 +190,14 @@ def to_ipc(table: pa.Table, schema: pa.Schema | None = None) -> Message:
     return STREAM, sink.getvalue().to_pybytes()
 
 
-#: _has_dictionary's answers by schema id, each with its schema (so that the id is not reused).
-_DICTIONARY: dict[int, tuple[pa.Schema, bool]] = {}
-
-
 def _has_dictionary(schema: pa.Schema) -> bool:
-    """Does `schema` have a dictionary column? Remembered per schema object: iterating a schema of
-    68 fields makes 68 Field objects (~50 us; hashing one costs more), once per message otherwise."""
+    """Does `schema` have a dictionary column? From the fields build_table remembers per schema
+    (iterating a schema of 68 fields makes 68 Field objects, ~50 us, once per message otherwise)."""
     import pyarrow as pa
 
-    entry = _DICTIONARY.get(id(schema))
-    if entry is None or entry[0] is not schema:
-        if len(_DICTIONARY) >= 64:
-            _DICTIONARY.clear()
-        entry = _DICTIONARY[id(schema)] = (
-            schema,
-            any(pa.types.is_dictionary(field.type) for field in schema),
-        )
-    return entry[1]
+    from datacur.scanners.columns import schema_fields
+
+    return any(pa.types.is_dictionary(arrow_type) for _, arrow_type in schema_fields(schema))
 
 
 def from_ipc(message: Message, schema: pa.Schema | None = None) -> pa.Table:
