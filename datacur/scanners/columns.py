@@ -38,7 +38,7 @@ def _scalar(value: object, arrow_type: pa.DataType) -> pa.Scalar | None:
         return None
 
 
-#: (name, type) of each field of the schemas build_table (and to_ipc) was given, by id, each with its schema (so
+#: (name, type) of each field of the schemas build_table was given, by id, each with its schema (so
 #: the id is not reused): iterating a pa.Schema makes a Field object per field, ~62 us for the 68
 #: fields of a PDM-Lite table, paid once per route. Emptied when a scanner makes many schemas.
 _FIELDS: dict[int, tuple[pa.Schema, list[tuple[str, pa.DataType]]]] = {}
@@ -48,8 +48,7 @@ _FIELDS: dict[int, tuple[pa.Schema, list[tuple[str, pa.DataType]]]] = {}
 _CACHED_TYPES = (str, int, bool)
 
 
-def schema_fields(schema: pa.Schema) -> list[tuple[str, pa.DataType]]:
-    """(name, type) of each field of `schema`, remembered per schema object (_FIELDS)."""
+def _fields(schema: pa.Schema) -> list[tuple[str, pa.DataType]]:
     entry = _FIELDS.get(id(schema))
     if entry is None or entry[0] is not schema:
         if len(_FIELDS) >= 64:
@@ -91,7 +90,7 @@ def build_table(
         flags = {"valid": _repeat(True, pa.bool_(), count)}
     per_frame = {"frame": frames, **flags, **frame_columns, **paths}
     arrays: list[pa.Array] = []
-    for name, arrow_type in schema_fields(schema):
+    for name, arrow_type in _fields(schema):
         if name in per_frame:
             arrays.append(_to_array(per_frame[name], arrow_type))
         elif name in route_values:

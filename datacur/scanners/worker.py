@@ -190,14 +190,26 @@ def to_ipc(table: pa.Table, schema: pa.Schema | None = None) -> Message:
     return STREAM, sink.getvalue().to_pybytes()
 
 
+#: _has_dictionary's answers by schema id, each with its schema (so that the id is not reused).
+#: A bool per schema rather than the (name, type) pairs build_table remembers the same way
+#: (columns._fields): going through those 68 pairs again costs ~16 us per message.
+_DICTIONARY: dict[int, tuple[pa.Schema, bool]] = {}
+
+
 def _has_dictionary(schema: pa.Schema) -> bool:
-    """Does `schema` have a dictionary column? From the fields build_table remembers per schema
-    (iterating a schema of 68 fields makes 68 Field objects, ~50 us, once per message otherwise)."""
+    """Does `schema` have a dictionary column? Remembered per schema object: iterating a schema of
+    68 fields makes 68 Field objects (~50 us; hashing one costs more), once per message otherwise."""
     import pyarrow as pa
 
-    from datacur.scanners.columns import schema_fields
-
-    return any(pa.types.is_dictionary(arrow_type) for _, arrow_type in schema_fields(schema))
+    entry = _DICTIONARY.get(id(schema))
+    if entry is None or entry[0] is not schema:
+        if len(_DICTIONARY) >= 64:
+            _DICTIONARY.clear()
+        entry = _DICTIONARY[id(schema)] = (
+            schema,
+            any(pa.types.is_dictionary(field.type) for field in schema),
+        )
+    return entry[1]
 
 
 def from_ipc(message: Message, schema: pa.Schema | None = None) -> pa.Table:
