@@ -107,3 +107,24 @@ def test_helpers(tmp_path):
         make_output_folder(tmp_path / "file")
     with pytest.raises(OutputError, match="file is a file, not a folder"):
         make_output_folder(tmp_path / "file" / "d")
+
+
+def test_a_ctrl_c_while_the_temporary_file_is_made_leaves_nothing(tmp_path, monkeypatch):
+    """SIGINT arriving just after mkstemp made the file, before atomic_path knows its name: the
+    interrupt comes out as KeyboardInterrupt once the name is known, and the file is removed."""
+    import signal
+    import tempfile
+
+    made = tempfile.mkstemp
+
+    def mkstemp_then_ctrl_c(*args, **kwargs):
+        result = made(*args, **kwargs)
+        signal.raise_signal(signal.SIGINT)  # the handler runs here, before mkstemp returns
+        return result
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp_then_ctrl_c)
+    handler = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt), atomic_path(tmp_path / "out.parquet") as tmp:
+        pytest.fail(f"the body ran ({tmp}) although Ctrl-C came before it")
+    assert list(tmp_path.iterdir()) == []
+    assert signal.getsignal(signal.SIGINT) is handler
