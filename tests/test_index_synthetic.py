@@ -117,7 +117,9 @@ a_frame = st.tuples(
 @given(
     routes=st.lists(
         st.tuples(
-            a_name, st.lists(a_frame, max_size=4), st.lists(st.tuples(a_name, st.booleans()), max_size=3)
+            a_name,
+            st.lists(a_frame, max_size=4),
+            st.lists(st.tuples(a_name, st.booleans()), max_size=3, unique=True),
         ),
         min_size=1,
         max_size=3,
