@@ -34,8 +34,10 @@ browser:
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq chromium >/dev/null) \
 		|| echo "chromium could not be installed; the browser test will be skipped"
 
+# One test process per core (pytest-xdist), idle ones taking tests from busy ones: 213 s against 382 s
+# in one process on this repository's 2-core machine. `pytest tests/test_x.py` alone runs in one process.
 test: install browser
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist worksteal
 
 # The torch integration tests (tests/test_torch.py: DataLoader workers, 2-process gloo DDP) in their
 # own venv: torch is too heavy for `make test` (docs/training.md has the measured install time).
