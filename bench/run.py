@@ -1,7 +1,8 @@
 """Benchmarks (`make bench`): datacur against its yardsticks (issue 13), each timed in the same run.
 
 Rows (docs/performance.md, "How to run the issue-13 benchmarks"):
-  index    `datacur index` vs the read floor (read + gunzip every measurements file on all cores)
+  index    `datacur index` vs the read floor (read + gunzip every measurements file on all cores),
+           the floor with the boxes files the index reads, and what decoding those files costs,
            and vs the hand-written one-process baseline (gzip + json + pandas); its max RSS
   filter   `datacur filter` on a 1M-row manifest vs the IO floor (pyarrow read + write of as many
            rows) and vs a per-row Python loop deciding the same rows; its max RSS
@@ -19,6 +20,7 @@ The synthetic datasets are kept in bench/out/ between runs (`make clean` removes
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gzip
 import json
 import os
@@ -202,9 +204,10 @@ def goal(met: bool) -> str:
     return "met" if met else "NOT met"
 
 
-def index_runs(root: Path, repeat: int, base_runs: int = 0) -> tuple[list[Run], list[Run], list[float], Path]:
-    """The read floor's and `datacur index`'s runs on `root`, interleaved, after one untimed run of
-    each, the baseline's times (in the first `base_runs` rounds), and the index's output."""
+def index_runs(root: Path, repeat: int, base_runs: int = 0) -> IndexRuns:
+    """The runs of the read floor, of the floor with the boxes files the index reads and of
+    `datacur index` on `root`, interleaved, after one untimed run of the floor and the index; the
+    baseline's times (in the first `base_runs` rounds)."""
     warm(root)
     output = OUT / "datacur.parquet"
     floors, ours, base_times = [], [], []
@@ -214,28 +217,109 @@ def index_runs(root: Path, repeat: int, base_runs: int = 0) -> tuple[list[Run], 
     measure([sys.executable, YARDSTICKS, "read-floor", root])
     output.unlink(missing_ok=True)
     measure([sys.executable, "-m", "datacur", "index", root, "-o", output, "-q"])
+    boxes = boxes_listing(output, OUT / f"{root.name}.boxes.json")
+    with_boxes = []
     for run in range(repeat):  # interleaved, so drifting machine load hits all alike
         floors.append(measure([sys.executable, YARDSTICKS, "read-floor", root]))
+        with_boxes.append(measure([sys.executable, YARDSTICKS, "read-floor", root, boxes]))
         output.unlink(missing_ok=True)  # no incremental reuse between repeats
         ours.append(measure([sys.executable, "-m", "datacur", "index", root, "-o", output, "-q"]))
         if run < base_runs:
             base_seconds, _ = timed(baseline_index, root, OUT / "baseline.parquet")
             base_times.append(base_seconds)
-    return floors, ours, base_times, output
+    return IndexRuns(floors, with_boxes, ours, base_times, output, boxes)
 
 
-def print_index_runs(floors: list[Run], ours: list[Run], output: Path, goal_ratio: float | None) -> float:
-    """The read floor's and the index's lines (with the goal, if any); the index's median time."""
-    rows, files = parquet_rows(output), json.loads(floors[-1].stdout)["files"]
-    floor, index = median(floors), median(ours)
-    print(f"  read floor (read + gunzip, {os.cpu_count()} processes):  {floor:6.2f} s  ({files:,} files)")
+@dataclass
+class IndexRuns:
+    """index_runs' results: the runs of the read floor, of the floor with the boxes files the index
+    reads, of `datacur index`, the baseline's times, the index's output and the boxes listing."""
+
+    floors: list[Run]
+    with_boxes: list[Run]
+    ours: list[Run]
+    base_times: list[float]
+    output: Path
+    boxes: Path
+
+
+def boxes_listing(manifest: Path, listing: Path) -> Path:
+    """Write {measurements folder: [boxes file, ...]} of the frames whose boxes file the index read
+    (a reaction to an object id of a kind with LiDAR points, and a boxes file: the scanner's rule,
+    datacur.scanners.pdm_lite_scan._reactions) to `listing`; returns it."""
+    import polars as pl
+
+    from datacur.scanners.pdm_lite_scan import REACTION_POINT_KINDS
+
+    rows = pl.read_parquet(
+        manifest, columns=["root", "route", "reaction_kind", "reaction_object_id", "boxes_path"]
+    ).filter(
+        pl.col("reaction_object_id").is_not_null()
+        & pl.col("reaction_kind").is_in(sorted(REACTION_POINT_KINDS))
+        & pl.col("boxes_path").is_not_null()
+    )
+    folders: dict[str, list[str]] = {}
+    for root, route, path in rows.select("root", "route", "boxes_path").iter_rows():
+        folder = os.path.abspath(os.path.join(root, route, "measurements"))
+        folders.setdefault(folder, []).append(os.path.abspath(os.path.join(root, path)))
+    listing.write_text(json.dumps(folders), encoding="utf-8")
+    return listing
+
+
+def decode_cpu_seconds(root: Path, listing: Path) -> tuple[float, int]:
+    """CPU seconds datacur's decoders (msgspec, into the scanner's structs) take for every valid
+    measurements file under `root` and the boxes files of `listing`, in this process (each file
+    read and gunzipped first, untimed); and the documents decoded."""
+    import zlib
+
+    from datacur.scanners.pdm_lite_scan import DECODE_BOXES, DECODE_MEASUREMENTS
+
+    boxes = json.loads(listing.read_text(encoding="utf-8"))
+    seconds, documents = 0.0, 0
+    for folder, _, files in os.walk(root):
+        if os.path.basename(folder) != "measurements":
+            continue
+        jobs = [(DECODE_MEASUREMENTS, os.path.join(folder, n)) for n in files if n.endswith(".json.gz")]
+        jobs += [(DECODE_BOXES, path) for path in boxes.get(os.path.abspath(folder), [])]
+        for decode, path in jobs:
+            try:
+                text = zlib.decompress(Path(path).read_bytes(), 31)
+            except zlib.error:
+                continue
+            started = time.process_time()
+            with contextlib.suppress(ValueError):  # a broken document (synth's faults): its time counts
+                decode(text)
+            seconds += time.process_time() - started
+            documents += 1
+    return seconds, documents
+
+
+def print_index_runs(runs: IndexRuns, root: Path, goal_ratio: float | None) -> float:
+    """The read floor's and the index's lines (with the goal, if any), and what reading and decoding
+    the files the index must read costs against the floor; the index's median time."""
+    rows, files = parquet_rows(runs.output), json.loads(runs.floors[-1].stdout)["files"]
+    floor, index, with_boxes = median(runs.floors), median(runs.ours), median(runs.with_boxes)
+    cores = os.cpu_count() or 1
+    print(f"  read floor (read + gunzip, {cores} processes):  {floor:6.2f} s  ({files:,} files)")
     print(
         f"  datacur index (fresh process, all cores): {index:6.2f} s  ({rows:,} rows, "
-        f"max RSS {max(r.rss_mb for r in ours):,.0f} MB)"
+        f"max RSS {max(r.rss_mb for r in runs.ours):,.0f} MB)"
     )
     ratio = index / floor
     target = f"goal <= {goal_ratio}x: {goal(ratio <= goal_ratio)}; " if goal_ratio else ""
-    print(f"  datacur index / read floor: {ratio:.2f}x  ({target}{paired(ours, floors)})")
+    print(f"  datacur index / read floor: {ratio:.2f}x  ({target}{paired(runs.ours, runs.floors)})")
+    boxes_files = json.loads(runs.with_boxes[-1].stdout)["files"] - files
+    print(
+        f"  read floor + the {boxes_files:,} boxes files the index reads: {with_boxes:6.2f} s = "
+        f"{with_boxes / floor:.2f}x the floor  ({paired(runs.with_boxes, runs.floors)})"
+    )
+    decode, documents = decode_cpu_seconds(root, runs.boxes)
+    bound = (with_boxes + decode / cores) / floor
+    print(
+        f"  decoding those {documents:,} documents (datacur's msgspec decoders, 1 process): {decode:.2f} s CPU; "
+        f"reading + decoding them on {cores} cores: >= {bound:.2f}x the floor, before any listing, "
+        "column or Parquet write"
+    )
     return index
 
 
@@ -243,12 +327,13 @@ def bench_index(frames: int, repeat: int, baseline: bool) -> None:
     """Rows 1-2 of issue 13: datacur index / read floor, baseline / datacur index."""
     root = make_dataset(frames)
     base_runs = (repeat if frames <= BASELINE_REPEAT_FRAMES else 1) if baseline else 0
-    floors, ours, base_times, output = index_runs(root, repeat, base_runs)
+    runs = index_runs(root, repeat, base_runs)
+    base_times = runs.base_times
     routes, per_route = dataset_shape(frames)
     print(
         f"index, {frames:,} frames ({routes:,} routes x {per_route}), {os.cpu_count()} cores, median of {repeat}:"
     )
-    index = print_index_runs(floors, ours, output, 1.5)
+    index = print_index_runs(runs, root, 1.5)
     if not base_times:
         print("  baseline: not run (--no-baseline)")
         return
@@ -261,13 +346,13 @@ def bench_index(frames: int, repeat: int, baseline: bool) -> None:
 def bench_short_routes(repeat: int) -> None:
     """`datacur index` / read floor on many short routes (no goal in issue 13; docs/performance.md)."""
     root = make_short_dataset()
-    floors, ours, _, output = index_runs(root, repeat)
+    runs = index_runs(root, repeat)
     low, high = SHORT_FRAMES
     print(
         f"index, {SHORT_ROUTES:,} short routes ({low}-{high} frames, with faults), "
         f"{os.cpu_count()} cores, median of {repeat}:"
     )
-    print_index_runs(floors, ours, output, None)
+    print_index_runs(runs, root, None)
 
 
 def million_tree() -> Path:

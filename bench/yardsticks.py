@@ -5,6 +5,9 @@
         Walk ROOT; in a ProcessPoolExecutor with os.cpu_count() workers (one task per route
         folder, chunksize 4) read and gunzip (zlib.decompress(data, 31)) every
         measurements/*.json.gz file, nothing else. Prints the routes and files read.
+    python bench/yardsticks.py read-floor ROOT BOXES.json
+        The same, and in each route's task also read and gunzip the boxes files BOXES.json lists
+        for that route ({measurements folder: [boxes file, ...]}): the files the index reads.
     python bench/yardsticks.py io-floor INPUT OUTPUT ROWS
         pyarrow.parquet.read_table(INPUT), then pq.write_table of its first ROWS rows (the
         defaults + zstd). Prints the seconds of both parts as JSON.
@@ -30,30 +33,42 @@ from concurrent.futures import ProcessPoolExecutor
 from fractions import Fraction
 
 
-def read_route(measurements: str) -> int:
-    """Read and gunzip every file of one route's measurements folder; returns the files gunzipped."""
+def gunzip_files(paths: list[str]) -> int:
+    """Read and gunzip each file; returns how many gunzipped (a corrupt one is read, not counted)."""
     count = 0
-    for name in os.listdir(measurements):
-        if name.endswith(".json.gz"):
-            with open(os.path.join(measurements, name), "rb") as handle:
-                data = handle.read()
-            try:
-                zlib.decompress(data, 31)
-            except zlib.error:  # a corrupt file (a synth with faults): read, not counted
-                continue
-            count += 1
+    for path in paths:
+        with open(path, "rb") as handle:
+            data = handle.read()
+        try:
+            zlib.decompress(data, 31)
+        except zlib.error:  # a corrupt file (a synth with faults)
+            continue
+        count += 1
     return count
 
 
-def read_floor(root: str) -> None:
+def read_route(job: tuple[str, list[str]]) -> int:
+    """Read and gunzip every file of one route's measurements folder, then the boxes files listed
+    for it; returns the files gunzipped."""
+    measurements, boxes = job
+    names = [name for name in os.listdir(measurements) if name.endswith(".json.gz")]
+    return gunzip_files([os.path.join(measurements, name) for name in names]) + gunzip_files(boxes)
+
+
+def read_floor(root: str, boxes_listing: str | None = None) -> None:
     folders = []
     for folder, subfolders, _ in os.walk(root):
         subfolders[:] = [name for name in subfolders if not name.startswith(".")]
         if "measurements" in subfolders:  # a route folder: read its measurements, look no deeper
             folders.append(os.path.join(folder, "measurements"))
             subfolders[:] = []
+    boxes: dict[str, list[str]] = {}
+    if boxes_listing is not None:
+        with open(boxes_listing, encoding="utf-8") as handle:
+            boxes = json.load(handle)
+    jobs = [(folder, boxes.get(os.path.abspath(folder), [])) for folder in folders]
     with ProcessPoolExecutor(os.cpu_count()) as pool:
-        files = sum(pool.map(read_route, folders, chunksize=4))
+        files = sum(pool.map(read_route, jobs, chunksize=4))
     print(json.dumps({"routes": len(folders), "files": files}))
 
 
