@@ -8,6 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from datacur.cli import cli
+from datacur.synth import synthesize
 
 SMALL = ["--frames", "10", "20", "--sensors", "none"]
 
@@ -161,3 +162,24 @@ def test_a_write_that_fails_exits_1_with_one_line_and_empties_the_folder(tmp_pat
     files = sorted(path.relative_to(out) for path in out.rglob("*") if path.is_file())
     assert files == sorted(path.relative_to(reference) for path in reference.rglob("*") if path.is_file())
     assert all((out / name).read_bytes() == (reference / name).read_bytes() for name in files)
+
+
+def test_quiet_prints_nothing_and_writes_the_same_dataset(tmp_path):
+    loud = _run(str(tmp_path / "loud"), "--routes", "3", "--seed", "1", *SMALL)
+    quiet = _run(str(tmp_path / "quiet"), "--routes", "3", "--seed", "1", *SMALL, "-q")
+    assert loud.exit_code == quiet.exit_code == 0 and quiet.output == ""
+    files = [
+        sorted(p.relative_to(root) for p in root.rglob("*"))
+        for root in (tmp_path / "loud", tmp_path / "quiet")
+    ]
+    assert files[0] == files[1] and len(_route_dirs(tmp_path / "quiet")) == 3
+
+
+def test_progress_counts_every_route_and_ends_at_the_summary_totals(tmp_path):
+    calls: list[tuple[int, int, int]] = []
+    progress = lambda *call: calls.append(call)  # noqa: E731
+    summary = synthesize(tmp_path / "out", routes=6, seed=2, frames=(10, 20), sensors=(), progress=progress)
+    assert [done for done, _, _ in calls] == list(range(7)) and {total for _, total, _ in calls} == {6}
+    frames = [frames for _, _, frames in calls]
+    assert frames == sorted(frames) and frames[0] == 0 and frames[-1] == summary.frames
+    assert any(route.frame_indices == [] for route in summary.routes)  # the empty route counts none

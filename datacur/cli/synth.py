@@ -8,6 +8,7 @@ from typing import Any
 import click
 
 from datacur.cli.options import parsed
+from datacur.cli.progress import RouteProgress
 from datacur.synth import DEFAULT_FRAMES, parse_sensors, synthesize
 
 COUNT = click.IntRange(min=1)
@@ -44,12 +45,14 @@ COUNT = click.IntRange(min=1)
     show_default=True,
     help="Fraction of routes one folder level deeper (<root>/<set>/<Scenario>/<route>).",
 )
-def synth_command(out_dir: Path, frames: tuple[int, int], **options: Any) -> None:
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
+def synth_command(out_dir: Path, frames: tuple[int, int], quiet: bool, **options: Any) -> None:
     """Write a synthetic PDM-Lite dataset of ROUTES route folders into OUT_DIR (new or empty)."""
     if frames[0] > frames[1]:
         raise click.BadParameter(
             f"MIN must not exceed MAX, got {frames[0]} {frames[1]}", param_hint="--frames"
         )
-    click.echo(
-        synthesize(out_dir, frames=frames, **options).format()
-    )  # routes, seed, faults, sensors, nested
+    with RouteProgress(quiet) as progress:  # options: routes, seed, faults, sensors, nested
+        summary = synthesize(out_dir, frames=frames, progress=progress, **options)
+    if not quiet:
+        click.echo(summary.format())

@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import shutil
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -130,6 +130,7 @@ def synthesize(
     frames: tuple[int, int] = DEFAULT_FRAMES,
     sensors: Sequence[str] | None = None,
     nested: float = 0.0,
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> SynthSummary:
     """Write a synthetic PDM-Lite dataset of `routes` route folders under `out_dir`.
 
@@ -138,6 +139,7 @@ def synthesize(
     (`<root>/<set>/<Scenario>/<route>`). faults: inject the damage real collections have (see
     datacur.synth.faults). `out_dir` must not exist or be empty, so datasets never mix; a write
     that fails (OutputError naming the file) or an interrupt leaves it empty again.
+    progress(routes_written, routes, frames_written) is called after each route.
     """
     started = time.perf_counter()
     folders = (
@@ -157,7 +159,7 @@ def synthesize(
     specs = plan_routes(np.random.default_rng(seed), routes, frames, nested)
     plan = plan_faults(np.random.default_rng([seed, 7]), [spec.frames for spec in specs], faults)
     try:
-        written, injected, strays = _write_dataset(root, specs, plan, folders, seed)
+        written, injected, strays = _write_dataset(root, specs, plan, folders, seed, progress)
     except BaseException as error:
         # out_dir was new or empty: a failed write (a full disk) or Ctrl-C leaves it empty again
         emptied = _empty(root)
@@ -187,11 +189,20 @@ def _empty(root: Path) -> bool:
 
 
 def _write_dataset(
-    root: Path, specs: list[RouteSpec], plan: FaultPlan, folders: tuple[str, ...], seed: int
+    root: Path,
+    specs: list[RouteSpec],
+    plan: FaultPlan,
+    folders: tuple[str, ...],
+    seed: int,
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> tuple[list[SynthRoute], list[Fault], list[str]]:
     """Write every route of `specs` (with its faults from `plan`) and the stray files under `root`."""
-    written, injected = [], []
+    written: list[SynthRoute] = []
+    injected: list[Fault] = []
+    frames = 0
     for spec in specs:
+        if progress is not None:
+            progress(len(written), len(specs), frames)
         route_dir = root / spec.relative
         if plan.has(spec.number, "empty_route"):
             on_disk = write_empty_route(route_dir, folders)
@@ -212,6 +223,9 @@ def _write_dataset(
             write_results(route_dir, results_record(spec, sim, np.random.default_rng([seed, 4, spec.number])))
             status = spec.status
         written.append(_route(spec, status, on_disk))
+        frames += len(written[-1].frame_indices)
+    if progress is not None:
+        progress(len(written), len(specs), frames)
     scenario_dirs = {(root / spec.relative).parent for spec in specs}
     strays = write_strays(root, list(scenario_dirs))
     return written, injected, strays
