@@ -248,3 +248,33 @@ def test_a_bench2drive_clip_uses_anno_as_its_measurements(tmp_path):
     ]
     assert result.problems["message"][1] == "no rgb_front file (rgb_front has 5 of the route's 6 frames)"
     assert result.problems["message"][2] == "no anno file (frame seen in rgb_front)"
+
+
+def test_progress_follows_the_routes_indexed_then_the_files_checked(tmp_path, monkeypatch):
+    root = dataset(tmp_path, frames=12)
+    monkeypatch.setattr(validation_run, "FILES_PER_TASK", 7)  # 72 files: 11 tasks
+    calls: list[tuple[str, int, int]] = []
+    result = validate(root, workers=2, progress=lambda *call: calls.append(call))
+    units = [unit for unit, _, _ in calls]
+    assert units == sorted(units, key=["route", "file"].index)  # every route call before any file call
+    routes = [(done, total) for unit, done, total in calls if unit == "route"]
+    files = [(done, total) for unit, done, total in calls if unit == "file"]
+    assert routes[-1] == (2, 2) and files[-1] == (result.files, result.files)
+    assert [done for done, _ in files] == sorted(done for done, _ in files) and len(files) > 1
+    manifest_calls: list[tuple[str, int, int]] = []
+    index_dataset([root], tmp_path / "m.parquet", workers=1)
+    validate(tmp_path / "m.parquet", workers=1, progress=lambda *call: manifest_calls.append(call))
+    assert {unit for unit, _, _ in manifest_calls} == {"file"}  # a manifest is not indexed
+
+
+def test_the_step_bars_follow_each_other():
+    from datacur.cli.progress import StepProgress
+
+    with StepProgress(quiet=True) as progress:
+        progress("route", 1, 2)
+        first = progress.bar
+        progress("route", 2, 2)
+        assert progress.bar is first and first is not None and first.unit == "route"
+        progress("file", 5, 10)
+        assert progress.bar is not first and progress.bar is not None and progress.bar.unit == "file"
+        assert not progress.bar.frames and not progress.bar.enabled  # quiet: nothing is drawn

@@ -16,9 +16,10 @@ if TYPE_CHECKING:  # tqdm (~65 ms of imports) is imported when a bar is first dr
 class RouteProgress:
     """A routes bar with frames and frames/s, fed by the library's progress(done, total, frames) calls."""
 
-    def __init__(self, quiet: bool = False, unit: str = "route"):
+    def __init__(self, quiet: bool = False, unit: str = "route", frames: bool = True):
         self.enabled = not quiet and sys.stderr.isatty()
         self.unit = unit
+        self.frames = frames  # show the frames and frames/s beside the count
         self.bar: tqdm[NoReturn] | None = None
         self.started = time.perf_counter()
 
@@ -29,8 +30,9 @@ class RouteProgress:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, unit=self.unit, file=sys.stderr, dynamic_ncols=True, leave=False)
-        elapsed = max(time.perf_counter() - self.started, 1e-9)
-        self.bar.set_postfix_str(f"{frames:,} frames, {frames / elapsed:,.0f} frames/s", refresh=False)
+        if self.frames:
+            elapsed = max(time.perf_counter() - self.started, 1e-9)
+            self.bar.set_postfix_str(f"{frames:,} frames, {frames / elapsed:,.0f} frames/s", refresh=False)
         self.bar.update(done - self.bar.n)
 
     def close(self) -> None:
@@ -38,6 +40,31 @@ class RouteProgress:
             self.bar.close()
 
     def __enter__(self) -> RouteProgress:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+class StepProgress:
+    """One RouteProgress bar per step, one after another: progress(unit, done, total) closes the bar
+    of the step before when the unit changes (e.g. `validate`: routes indexed, then files checked)."""
+
+    def __init__(self, quiet: bool = False) -> None:
+        self.quiet = quiet
+        self.bar: RouteProgress | None = None
+
+    def __call__(self, unit: str, done: int, total: int) -> None:
+        if self.bar is None or self.bar.unit != unit:
+            self.close()
+            self.bar = RouteProgress(self.quiet, unit, frames=False)
+        self.bar(done, total, 0)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def __enter__(self) -> StepProgress:
         return self
 
     def __exit__(self, *exc_info: object) -> None:

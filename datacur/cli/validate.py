@@ -8,6 +8,7 @@ import click
 
 from datacur import pandas_probe
 from datacur.cli.options import format_option, output_option
+from datacur.cli.progress import StepProgress
 from datacur.plugins import SCANNERS
 
 
@@ -36,7 +37,8 @@ def validate_command(
     from datacur.validation.run import validate
 
     pandas_probe.skip_unless_third_party(SCANNERS)  # a root's few routes are read here: ~0.2 s less
-    result = validate(source, deep=deep, output=output, workers=workers, fmt=fmt)
+    with StepProgress() as progress:
+        result = validate(source, deep=deep, output=output, workers=workers, fmt=fmt, progress=progress)
     click.echo(result.to_json() if as_json else result.format())
     if strict and not result.problems.is_empty():
         click.get_current_context().exit(1)

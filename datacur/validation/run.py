@@ -14,7 +14,7 @@ import json
 import os
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -134,10 +134,13 @@ def validate(
     output: str | os.PathLike[str] | None = None,
     workers: int | None = None,
     fmt: str = "auto",
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> ValidationResult:
     """Check a manifest (a file) or a dataset root (a folder; indexed with the `fmt` scanner into a
     temporary manifest first) and return every problem found; with `output`, also write the problem
     table there as Parquet. `deep` decodes every file instead of reading its first 8 bytes.
+    progress(unit, done, total) follows the work: ("route", ...) while a root is indexed, then
+    ("file", ...) as the files are checked.
 
     ManifestError when `source` is a file that is not a datacur manifest.
     """
@@ -149,10 +152,11 @@ def validate(
     if source.is_dir():
         with tempfile.TemporaryDirectory(prefix="datacur-validate-") as folder:
             manifest = Path(folder) / "index.parquet"
-            index_dataset([source], manifest, fmt=fmt, workers=workers)
-            found = _check_manifest(manifest, deep, workers)
+            per_route = None if progress is None else lambda done, total, _: progress("route", done, total)
+            index_dataset([source], manifest, fmt=fmt, workers=workers, progress=per_route)
+            found = _check_manifest(manifest, deep, workers, progress)
     elif source.is_file():
-        found = _check_manifest(source, deep, workers)
+        found = _check_manifest(source, deep, workers, progress)
     else:
         raise DatacurError(f"{source}: no such manifest file or dataset folder")
     problems, routes, frames, files = found
@@ -177,7 +181,9 @@ def write_problems(result: ValidationResult, path: Path) -> None:
         pq.write_table(table, tmp)
 
 
-def _check_manifest(path: Path, deep: bool, workers: int | None) -> tuple[pl.DataFrame, int, int, int]:
+def _check_manifest(
+    path: Path, deep: bool, workers: int | None, progress: Callable[[str, int, int], None] | None = None
+) -> tuple[pl.DataFrame, int, int, int]:
     """(problems, routes, frames, files checked) of the manifest at `path`."""
     try:
         schema = pq.read_schema(path)
@@ -198,7 +204,7 @@ def _check_manifest(path: Path, deep: bool, workers: int | None) -> tuple[pl.Dat
     frame = pl.read_parquet(path, columns=wanted)
     absolute = {column: path_expr(column, metadata) for column in path_columns}
 
-    files = _file_problems(frame, path_columns, absolute, deep, workers)
+    files = _file_problems(frame, path_columns, absolute, deep, workers, progress)
     checks = [sensor_problems(frame, path_columns), files.problems]
     per_frame = pl.concat(checks)
     invalid = invalid_frame_problems(frame, absolute[path_columns[0]] if path_columns else None)
@@ -222,6 +228,7 @@ def _file_problems(
     absolute: dict[str, pl.Expr],
     deep: bool,
     workers: int | None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> _Files:
     """Every named file checked in worker processes; the problems found, one row per file."""
     if not path_columns:
@@ -249,8 +256,12 @@ def _file_problems(
             task_rows.append(numbers[start : start + FILES_PER_TASK])
     processes = max(1, min(workers or available_cores(), -(-listed.height // FILES_PER_TASK)))
     found: list[tuple[int, str, str]] = []
+    checked = 0
     for rows, task_problems in zip(task_rows, run_tasks(check_files, tasks, processes), strict=True):
         found += [(rows[position], kind, message) for position, kind, message in task_problems]
+        checked += len(rows)
+        if progress is not None:
+            progress("file", checked, listed.height)
     if not found:
         return _Files(empty_problems(), listed.height)
     hits = pl.DataFrame(
