@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, NoReturn, Self
 
 import click
 
@@ -13,7 +13,20 @@ if TYPE_CHECKING:  # tqdm (~65 ms of imports) is imported when a bar is first dr
     from tqdm import tqdm
 
 
-class RouteProgress:
+class _Closing:
+    """A context manager that calls close() on the way out."""
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+class RouteProgress(_Closing):
     """A routes bar with frames and frames/s, fed by the library's progress(done, total, frames) calls."""
 
     def __init__(self, quiet: bool = False, unit: str = "route", frames: bool = True):
@@ -39,14 +52,8 @@ class RouteProgress:
         if self.bar is not None:
             self.bar.close()
 
-    def __enter__(self) -> RouteProgress:
-        return self
 
-    def __exit__(self, *exc_info: object) -> None:
-        self.close()
-
-
-class StepProgress:
+class StepProgress(_Closing):
     """One RouteProgress bar per step, one after another: progress(unit, done, total) closes the bar
     of the step before when the unit changes (e.g. `validate`: routes indexed, then files checked)."""
 
@@ -64,14 +71,8 @@ class StepProgress:
         if self.bar is not None:
             self.bar.close()
 
-    def __enter__(self) -> StepProgress:
-        return self
 
-    def __exit__(self, *exc_info: object) -> None:
-        self.close()
-
-
-class ProgressLine:
+class ProgressLine(_Closing):
     """One line on stderr, rewritten in place for each step; silent when stderr is not a terminal."""
 
     def __init__(self, command: str = "report") -> None:
@@ -88,9 +89,3 @@ class ProgressLine:
     def close(self) -> None:
         if self.enabled and self.width:
             click.echo(f"\r{'':<{self.width}}\r", nl=False, err=True)
-
-    def __enter__(self) -> ProgressLine:
-        return self
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.close()
