@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from datacur import pandas_probe
-from datacur.cli.options import output_option
+from datacur.cli.options import echo_summary, output_option, quiet_option
 from datacur.packs.writing import FORMATS, export_packs
 
 
@@ -22,9 +22,10 @@ from datacur.packs.writing import FORMATS, export_packs
     help="Pack format: hdf5 (one <route>.h5 per route and an index.json).",
 )
 @output_option("Folder to write the packs into (created; empty, or a previous export's).")
-def export_command(manifest: Path, fmt: str, output: Path | None) -> None:
+@quiet_option()
+def export_command(manifest: Path, fmt: str, output: Path | None, quiet: bool) -> None:
     """Pack MANIFEST's label columns into one HDF5 file per route (docs/hdf5.md)."""
     if output is None:
         raise click.UsageError("give the output folder with -o/--output")
     pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
-    click.echo(export_packs(manifest, output, fmt).format())
+    echo_summary(export_packs(manifest, output, fmt).format(), quiet)

@@ -8,7 +8,7 @@ from typing import Any
 import click
 
 from datacur import filtering, pandas_probe
-from datacur.cli.options import given, list_option, options, output_option, param_option, usage_errors
+from datacur.cli import options as opts
 from datacur.errors import PluginError
 from datacur.filters.base import UnknownValueError
 
@@ -23,17 +23,18 @@ HELP = {
     "route_policy": "Which routes are usable: tfpp (TF++'s rule), all, perfect, completed.",
     "filter": "A filter of a custom chain, in order (repeatable); replaces the recipe ('recipe' stands for its filters).",
     "preset": "A named chain instead of the recipe: paper, tfpp-loader, drivelm-keyframes (see datacur presets).",
-    "keep_all": "Write every row, with kept and drop_reason.",
     "list_filters": "List the installed filters and their parameters, then exit.",
 }
 #: The recipe options: type, default and bounds from the filter parameter each sets (RECIPE_OPTIONS).
-RECIPE = {o: param_option(o, filtering.recipe_option_param(o), HELP[o]) for o in filtering.RECIPE_OPTIONS}
+RECIPE = {
+    o: opts.param_option(o, filtering.recipe_option_param(o), HELP[o]) for o in filtering.RECIPE_OPTIONS
+}
 
 
 @click.command("filter", help=HELP["command"])
 @click.argument("manifest", type=click.Path(exists=True, dir_okay=False, path_type=Path))
-@options(
-    output_option(HELP["output"]),
+@opts.options(
+    opts.output_option(HELP["output"]),
     *(RECIPE[option] for option in ("keep_random", "speed_threshold", "angle_threshold")),
     click.option(
         "--seed", type=click.IntRange(0, 2**64 - 1), default=0, show_default=True, help=HELP["seed"]
@@ -41,19 +42,18 @@ RECIPE = {o: param_option(o, filtering.recipe_option_param(o), HELP[o]) for o in
     *(RECIPE[option] for option in ("skip_first", "route_policy")),
     click.option("--filter", "specs", multiple=True, metavar="NAME[:key=value,...]", help=HELP["filter"]),
     click.option("--preset", metavar="NAME[:key=value,...]", help=HELP["preset"]),
-    click.option("--keep-all", is_flag=True, help=HELP["keep_all"]),
-    list_option("--list-filters", filtering.describe_filters, HELP["list_filters"]),
+    click.option("--keep-all", is_flag=True, help="Write every row, with kept and drop_reason."),
+    opts.list_option("--list-filters", filtering.describe_filters, HELP["list_filters"]),
+    opts.quiet_option("No waterfall (warnings still go to stderr)."),
 )
 def filter_command(
     manifest: Path, output: Path | None, seed: int, specs: tuple[str, ...], **recipe: Any
 ) -> None:
-    keep_all, preset = recipe.pop("keep_all"), recipe.pop("preset")
+    keep_all, preset, quiet = recipe.pop("keep_all"), recipe.pop("preset"), recipe.pop("quiet")
     hint = "'--preset'" if preset else "'--filter'"
-    with usage_errors(hint, PluginError), usage_errors(None, filtering.ChainOptionError):
-        steps = filtering.recipe_chain(specs, given(recipe), preset)
+    with opts.usage_errors(hint, PluginError), opts.usage_errors(None, filtering.ChainOptionError):
+        steps = filtering.recipe_chain(specs, opts.given(recipe), preset)
     pandas_probe.skip_if_only_datacur(step.filter.apply for step in steps)  # built-ins: ~0.2 s less
-    with usage_errors("'--filter'", UnknownValueError):  # a value the manifest lacks: a typo
+    with opts.usage_errors("'--filter'", UnknownValueError):  # a value the manifest lacks: a typo
         run = filtering.filter_manifest_file(manifest, output, steps, seed=seed, keep_all=keep_all)
-    click.echo(run.format())
-    for warning in run.warnings:
-        click.echo(f"warning: {warning}", err=True)
+    opts.echo_summary(run.format(), quiet, run.warnings)

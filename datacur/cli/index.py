@@ -8,7 +8,7 @@ from typing import Any
 import click
 
 from datacur import pandas_probe
-from datacur.cli.options import format_option, output_option, usage_errors
+from datacur.cli.options import echo_summary, format_option, output_option, quiet_option, usage_errors
 from datacur.cli.progress import RouteProgress
 from datacur.cli.shard_options import index_verb, shard_options
 from datacur.errors import PluginError
@@ -23,7 +23,7 @@ from datacur.plugins import SCANNERS
 @format_option("Dataset layout: auto-detect, or a scanner name (pdm-lite, ...), e.g. roach:stats=FILE.", True)
 @click.option("--workers", type=click.IntRange(min=1), help="Processes reading routes [default: all cores].")
 @shard_options()
-@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
+@quiet_option("No progress bar and no summary.")
 def index_command(
     roots: tuple[Path, ...], output: Path | None, fmt: str, workers: int | None, quiet: bool, **sharding: Any
 ) -> None:
@@ -36,7 +36,4 @@ def index_command(
     pandas_probe.skip_unless_third_party(SCANNERS)
     with usage_errors("'--format'", PluginError), RouteProgress(quiet) as progress:
         summary = verb(roots, output=output, fmt=fmt, workers=workers, progress=progress)
-    if not quiet:
-        click.echo(summary.format())
-        if summary.warning:  # once, after the summary
-            click.echo(f"warning: {summary.warning}", err=True)
+    echo_summary(summary.format(), quiet, [summary.warning])  # the warning once, after the summary

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from datacur import pandas_probe
-from datacur.cli.options import output_option
+from datacur.cli.options import echo_summary, output_option, quiet_option
 
 
 @click.command("merge")
@@ -20,7 +20,7 @@ from datacur.cli.options import output_option
     is_flag=True,
     help="Merge even when shards of the recorded count are missing (a warning names them).",
 )
-@click.option("-q", "--quiet", is_flag=True, help="No summary line.")
+@quiet_option("No summary line.")
 def merge_command(shards: tuple[Path, ...], output: Path | None, allow_missing: bool, quiet: bool) -> None:
     """Merge the shard manifests of `datacur index --shard I/N` into the manifest a one-process
     index of the whole dataset writes."""
@@ -28,7 +28,4 @@ def merge_command(shards: tuple[Path, ...], output: Path | None, allow_missing: 
 
     pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
     summary = merge_manifests(list(shards), output, allow_missing=allow_missing)
-    if not quiet:
-        click.echo(summary.format())
-    if summary.warning:
-        click.echo(f"warning: {summary.warning}", err=True)
+    echo_summary(summary.format(), quiet, [summary.warning])

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -62,6 +62,21 @@ def param_option(name: str, param: Param, help: str) -> Callable[[F], F]:
 def output_option(help: str) -> Callable[[F], F]:
     """`-o/--output PATH`, the output of every command that writes one file."""
     return click.option("-o", "--output", type=click.Path(path_type=Path), help=help)
+
+
+def quiet_option(help: str = "No summary.") -> Callable[[F], F]:
+    """`-q/--quiet`, of every command that writes its result to a file and prints a summary of it
+    (warnings and errors still go to stderr)."""
+    return click.option("-q", "--quiet", is_flag=True, help=help)
+
+
+def echo_summary(text: str, quiet: bool, warnings: Sequence[str | None] = ()) -> None:
+    """Print a command's summary, unless --quiet; then each warning (not None) on stderr, always."""
+    if not quiet:
+        click.echo(text)
+    for warning in warnings:
+        if warning is not None:
+            click.echo(f"warning: {warning}", err=True)
 
 
 def options(*decorators: Callable[[F], F]) -> Callable[[F], F]:

@@ -73,10 +73,11 @@ class StepProgress(_Closing):
 
 
 class ProgressLine(_Closing):
-    """One line on stderr, rewritten in place for each step; silent when stderr is not a terminal."""
+    """One line on stderr, rewritten in place for each step; silent when stderr is not a terminal
+    or with --quiet."""
 
-    def __init__(self, command: str = "report") -> None:
-        self.enabled = sys.stderr.isatty()
+    def __init__(self, command: str = "report", quiet: bool = False) -> None:
+        self.enabled = not quiet and sys.stderr.isatty()
         self.command = command
         self.width = 0
 

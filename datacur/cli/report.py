@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from datacur import pandas_probe
-from datacur.cli.options import output_option
+from datacur.cli.options import echo_summary, output_option, quiet_option
 from datacur.cli.progress import ProgressLine
 from datacur.report import default_output, write_report
 
@@ -25,12 +25,15 @@ from datacur.report import default_output, write_report
     is_flag=True,
     help="Add the presets section: frames kept per scenario by each preset, overlap.",
 )
-def report_command(manifest: Path, compare: Path | None, output: Path | None, presets: bool) -> None:
+@quiet_option("No progress line and no summary.")
+def report_command(
+    manifest: Path, compare: Path | None, output: Path | None, presets: bool, quiet: bool
+) -> None:
     """Write a self-contained HTML report of MANIFEST: routes, scenarios, speed labels, label changes,
     data problems, and with --compare a before/after comparison."""
     pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
-    with ProgressLine() as progress:
+    with ProgressLine(quiet=quiet) as progress:
         summary = write_report(
             manifest, output or default_output(manifest), compare, progress=progress, presets=presets
         )
-    click.echo(summary.format())
+    echo_summary(summary.format(), quiet)

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from datacur import pandas_probe
-from datacur.cli.options import Number, output_option, usage_errors
+from datacur.cli.options import Number, echo_summary, output_option, quiet_option, usage_errors
 from datacur.splits import GROUPS, UnknownGroupError, split_manifest_file
 
 
@@ -24,8 +24,15 @@ from datacur.splits import GROUPS, UnknownGroupError, split_manifest_file
     "--seed", type=click.IntRange(0), default=0, show_default=True, help="Seed of --val-fraction's hash."
 )
 @output_option("Output manifest [default: <input stem>.split.parquet beside the input].")
+@quiet_option()
 def split_command(
-    manifest: Path, by: str, val: tuple[str, ...], val_fraction: float | None, seed: int, output: Path | None
+    manifest: Path,
+    by: str,
+    val: tuple[str, ...],
+    val_fraction: float | None,
+    seed: int,
+    output: Path | None,
+    quiet: bool,
 ) -> None:
     """Write MANIFEST with a split column (train / val); no route is ever in both."""
     if bool(val) == (val_fraction is not None):
@@ -35,4 +42,4 @@ def split_command(
     pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
     with usage_errors("'--val'", UnknownGroupError):
         result = split_manifest_file(manifest, output, by, list(val) if val else None, val_fraction, seed)
-    click.echo(result.format())
+    echo_summary(result.format(), quiet)

@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from datacur.cli.options import parsed
+from datacur.cli.options import echo_summary, parsed, quiet_option
 from datacur.cli.progress import RouteProgress
 from datacur.synth import DEFAULT_FRAMES, parse_sensors, synthesize
 
@@ -45,7 +45,7 @@ COUNT = click.IntRange(min=1)
     show_default=True,
     help="Fraction of routes one folder level deeper (<root>/<set>/<Scenario>/<route>).",
 )
-@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
+@quiet_option("No progress bar and no summary.")
 def synth_command(out_dir: Path, frames: tuple[int, int], quiet: bool, **options: Any) -> None:
     """Write a synthetic PDM-Lite dataset of ROUTES route folders into OUT_DIR (new or empty)."""
     if frames[0] > frames[1]:
@@ -54,5 +54,4 @@ def synth_command(out_dir: Path, frames: tuple[int, int], quiet: bool, **options
         )
     with RouteProgress(quiet) as progress:  # options: routes, seed, faults, sensors, nested
         summary = synthesize(out_dir, frames=frames, progress=progress, **options)
-    if not quiet:
-        click.echo(summary.format())
+    echo_summary(summary.format(), quiet)

@@ -8,7 +8,7 @@ from typing import Any
 import click
 
 from datacur import pandas_probe
-from datacur.cli.options import output_option, usage_errors
+from datacur.cli.options import echo_summary, output_option, quiet_option, usage_errors
 from datacur.errors import PluginError
 from datacur.labels import SPEED_CLASSES, parse_speed_classes
 from datacur.plugins import ANALYZERS
@@ -37,11 +37,15 @@ from datacur.weighting import DEFAULT_ANALYZERS, check_analyzers, weigh_manifest
     metavar="OUT.parquet",
     help="Also write the manifest with a per-frame sample_weight column (sample-weights analyzer).",
 )
-def weights_command(manifest: Path, analyzers: tuple[str, ...], classes: str | None, **options: Any) -> None:
+@quiet_option("No table.")
+def weights_command(
+    manifest: Path, analyzers: tuple[str, ...], classes: str | None, quiet: bool, **options: Any
+) -> None:
     """Count speed classes of MANIFEST's valid frames and compute class weights (JSON + table)."""
     with usage_errors("'--analyzer'", PluginError):
         specs = check_analyzers(analyzers)
     with usage_errors("'--classes'", ValueError):
         speed_classes = SPEED_CLASSES if classes is None else parse_speed_classes(classes)
     pandas_probe.skip_unless_third_party(ANALYZERS)  # --write-column: ~0.2 s less
-    click.echo(weigh_manifest_file(manifest, analyzers=specs, classes=speed_classes, **options).format())
+    summary = weigh_manifest_file(manifest, analyzers=specs, classes=speed_classes, **options)
+    echo_summary(summary.format(), quiet)
