@@ -9,14 +9,13 @@ is the same for an output folder (`datacur synth`).
 from __future__ import annotations
 
 import os
-import signal
 import tempfile
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from datacur.errors import OutputError
+from datacur.interrupts import interrupts_deferred
 
 
 def _umask() -> int:
@@ -70,26 +69,6 @@ def make_output_folder(path: str | os.PathLike[str]) -> Path:
 
 
 @contextmanager
-def _interrupts_deferred() -> Iterator[None]:
-    """Hold Ctrl-C (SIGINT) back while the block runs: one that arrives meanwhile goes to the usual
-    handler (KeyboardInterrupt) when the block ends. Only the main thread can set signal handlers;
-    elsewhere this does nothing (Python raises KeyboardInterrupt in the main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda number, _frame: caught.append(number))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if caught and callable(previous):
-            previous(signal.SIGINT, None)
-        elif caught and previous == signal.SIG_DFL:
-            signal.raise_signal(signal.SIGINT)
-
-
-@contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path`, on any error it is removed.
 
@@ -101,7 +80,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp: Path | None = None
     try:
         # A Ctrl-C between creating the file and noting its name would leave the file behind.
-        with _interrupts_deferred():
+        with interrupts_deferred():
             fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
             os.close(fd)
             tmp = Path(name)

@@ -17,6 +17,7 @@ from multiprocessing import connection
 from typing import Any
 
 from datacur.errors import ScanError
+from datacur.interrupts import interrupts_deferred
 from datacur.scanners.worker import Job, Result, init_worker, run_chunk
 
 
@@ -43,16 +44,12 @@ def _interrupts_held() -> Iterator[None]:
         yield
         return
     resource_tracker.ensure_running()
-    held = []
-    previous_handler = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
-    previous_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)  # a held signal is recorded here
-        signal.signal(signal.SIGINT, previous_handler)
-        if held:
-            signal.raise_signal(signal.SIGINT)
+    with interrupts_deferred():  # records a Ctrl-C, raises it again at the end
+        previous_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)  # a held signal is recorded here
 
 
 def run_tasks(
