@@ -35,7 +35,8 @@ browser:
 		|| echo "chromium could not be installed; the browser test will be skipped"
 
 # One test process per core (pytest-xdist), idle ones taking tests from busy ones: 213 s against 382 s
-# in one process on this repository's 2-core machine. `pytest tests/test_x.py` alone runs in one process.
+# in one process on this repository's 2-core machine (`pytest -n auto --dist worksteal` against plain
+# `pytest`, one run each in the same hour). `pytest tests/test_x.py` alone runs in one process.
 test: install browser
 	$(BIN)/python -m pytest -n auto --dist worksteal
 
