@@ -34,6 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"
@@ -138,16 +139,41 @@ def dataset_shape(frames: int) -> tuple[int, int]:
 
 
 def make_dataset(frames: int) -> Path:
-    """bench/out/data-<frames>, synthesized (no faults) unless it exists with its `.complete` stamp.
+    """bench/out/data-<frames>, synthesized (no faults) unless it exists with its `.complete` stamp."""
+    routes, per_route = dataset_shape(frames)
+    return synthesized(
+        OUT / f"data-{frames}",
+        f"{routes:,} routes x {per_route} frames",
+        routes=routes,
+        seed=0,
+        faults=False,
+        frames=(per_route, per_route),
+    )
+
+
+def make_short_dataset() -> Path:
+    """bench/out/short-5000: SHORT_ROUTES routes of SHORT_FRAMES frames, with faults, as
+    `datacur synth ROOT --routes 5000 --frames 10 30 --seed 3` writes it (~1.2M files, ~95 s)."""
+    return synthesized(
+        OUT / f"short-{SHORT_ROUTES}",
+        f"{SHORT_ROUTES:,} short routes",
+        routes=SHORT_ROUTES,
+        seed=SHORT_SEED,
+        faults=True,
+        frames=SHORT_FRAMES,
+    )
+
+
+def synthesized(root: Path, what: str, routes: int, **options: Any) -> Path:
+    """`root`, synthesized (`routes` routes, datacur.synth.synthesize's `options`) unless it exists
+    with its `.complete` stamp.
 
     DatasetNotReady when the folder exists without the stamp: a synth is still writing it (or was
     interrupted: then remove the folder), so it is never synthesized over.
     """
     from datacur.synth import synthesize
 
-    root = OUT / f"data-{frames}"
     stamp = root / ".complete"
-    routes, per_route = dataset_shape(frames)
     if not stamp.exists():
         if root.exists():
             written = sum(len(os.listdir(s)) for s in root.iterdir() if s.is_dir())
@@ -155,27 +181,8 @@ def make_dataset(frames: int) -> Path:
                 f"{root} is still being written ({written:,} of {routes:,} route folders so far, no "
                 ".complete stamp yet); wait for it, or remove the folder if no synth is running"
             )
-        print(f"synthesizing {routes:,} routes x {per_route} frames into {root} ...", flush=True)
-        synthesize(root, routes=routes, seed=0, faults=False, frames=(per_route, per_route))
-        stamp.touch()
-    return root
-
-
-def make_short_dataset() -> Path:
-    """bench/out/short-5000: SHORT_ROUTES routes of SHORT_FRAMES frames, with faults, as
-    `datacur synth ROOT --routes 5000 --frames 10 30 --seed 3` writes it (~1.2M files, ~95 s)."""
-    from datacur.synth import synthesize
-
-    root = OUT / f"short-{SHORT_ROUTES}"
-    stamp = root / ".complete"
-    if not stamp.exists():
-        if root.exists():
-            raise DatasetNotReady(
-                f"{root} exists without its .complete stamp: a synth is writing it, or was "
-                "interrupted (then remove the folder)"
-            )
-        print(f"synthesizing {SHORT_ROUTES:,} short routes into {root} ...", flush=True)
-        synthesize(root, routes=SHORT_ROUTES, seed=SHORT_SEED, faults=True, frames=SHORT_FRAMES)
+        print(f"synthesizing {what} into {root} ...", flush=True)
+        synthesize(root, routes=routes, **options)
         stamp.touch()
     return root
 
