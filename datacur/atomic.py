@@ -1,7 +1,8 @@
 """Output paths: checked and created the same way by every command, then written atomically.
 
 `check_output_file` refuses a path that cannot become a file (an existing folder, or a parent that
-is a file); `make_parent_folders` also creates the missing parent folders; `atomic_path` writes to a
+is a file); `check_replaceable_file` also refuses an existing file the command did not write (a
+typo in -o must not destroy data); `make_parent_folders` also creates the missing parent folders; `atomic_path` writes to a
 temporary file in the target folder, renamed over the target only when complete. `make_output_folder`
 is the same for an output folder (`datacur synth`).
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -41,6 +42,18 @@ def check_output_file(path: str | os.PathLike[str], example: str = "output") -> 
     blocker = _blocking_file(path.parent)
     if blocker is not None:
         raise OutputError(f"cannot write {path}: {blocker} is a file, not a folder")
+    return path
+
+
+def check_replaceable_file(
+    path: str | os.PathLike[str], example: str, is_ours: Callable[[Path], bool], what: str
+) -> Path:
+    """check_output_file, then OutputError if `path` exists and `is_ours(path)` is false: a file
+    this kind of output did not write (the input manifest, a dataset file, another command's output)
+    must not be replaced. `what` names the kind in the message ("a datacur report")."""
+    path = check_output_file(path, example)
+    if path.is_file() and not is_ours(path):
+        raise OutputError(f"{path} exists and is not {what}; remove it or choose another output")
     return path
 
 

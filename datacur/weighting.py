@@ -19,7 +19,7 @@ import numpy as np
 import polars as pl
 
 from datacur.analyzers.base import Analyzer
-from datacur.atomic import check_output_file, write_bytes_atomically
+from datacur.atomic import check_replaceable_file, write_bytes_atomically
 from datacur.class_weights import LabelTable, balanced_weights
 from datacur.errors import DatacurError, ManifestError, PluginError
 from datacur.labels import (
@@ -322,6 +322,22 @@ def _with_columns(frame: pl.DataFrame, columns: Mapping[str, FloatArray]) -> pl.
     return frame.with_columns(pl.Series(name, values) for name, values in columns.items())
 
 
+#: The keys every weights.json has; a file of them is one `datacur weights` may replace.
+WEIGHTS_KEYS = frozenset({"manifest", "classes", "analyzers"})
+_LARGEST_WEIGHTS_JSON = 64 << 20
+
+
+def is_weights_json(path: Path) -> bool:
+    """Whether `path` is a weights.json `datacur weights` wrote (a JSON object with its keys)."""
+    try:
+        if path.stat().st_size > _LARGEST_WEIGHTS_JSON:
+            return False
+        document = json.loads(path.read_bytes())
+    except (OSError, ValueError):
+        return False
+    return isinstance(document, dict) and document.keys() >= WEIGHTS_KEYS
+
+
 def write_weights_json(document: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
     """Write the weights document as JSON atomically (a temp file beside `path`, then os.replace)."""
     path = Path(path)
@@ -427,7 +443,8 @@ def weigh_manifest_file(
     if column_output is not None and not makes_columns(specs):
         specs.append("sample-weights")
     target = Path(output) if output is not None else default_output(manifest)
-    check_output_file(target, "weights.json")  # before the work; the writes create missing folders
+    # before the work; the writes create missing folders
+    check_replaceable_file(target, "weights.json", is_weights_json, "a datacur weights file")
     if column_output is not None:
         check_replaceable(Path(column_output))
     metadata = read_metadata(manifest)

@@ -1,7 +1,11 @@
 """Every command treats its output path the same way (datacur.atomic): missing parent folders are
-created; an output that is an existing folder, or below a file, is one line `error: ...`, exit 1."""
+created; an output that is an existing folder, or below a file, is one line `error: ...`, exit 1;
+an existing file the command did not write (the input manifest, a dataset file, another command's
+output) is refused and left as it was, while the command's own earlier output is replaced."""
 
 from __future__ import annotations
+
+import shutil
 
 import pytest
 from click.testing import CliRunner
@@ -30,6 +34,8 @@ COMMANDS = {
     "weights": lambda data, manifest: ["weights", manifest, "-o"],
     "weights --write-column": lambda data, manifest: ["weights", manifest, "--write-column"],
     "report": lambda data, manifest: ["report", manifest, "-o"],
+    "validate": lambda data, manifest: ["validate", manifest, "-o"],
+    "split": lambda data, manifest: ["split", manifest, "--val-fraction", "0.4", "-o"],
     "synth": lambda data, manifest: ["synth", "--routes", "1", "--frames", "5", "5", "--sensors", "none"],
 }
 NAMES = {
@@ -37,6 +43,14 @@ NAMES = {
     "filter": "f.parquet",
     "weights --write-column": "w.parquet",
     "report": "r.html",
+    "validate": "p.parquet",
+    "split": "s.parquet",
+}
+#: what each command's message calls the outputs it may replace.
+KINDS = {
+    "weights": "a datacur weights file",
+    "report": "a datacur report",
+    "validate": "a datacur problem table",
 }
 
 
@@ -78,6 +92,55 @@ def test_an_output_below_a_file_is_one_line_exit_1(command, inputs, tmp_path):
     out = blocker / "sub" / NAMES.get(command, "out")
     one_line_error(run(command, inputs, out), f"cannot write {out}: {blocker} is a file, not a folder")
     assert blocker.read_text() == "x" and sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+FILE_COMMANDS = [c for c in COMMANDS if c != "synth"]
+
+
+@pytest.mark.parametrize("command", FILE_COMMANDS)
+def test_an_existing_file_it_did_not_write_is_refused_and_kept(command, inputs, tmp_path):
+    data, _ = inputs
+    notes = tmp_path / NAMES.get(command, "out")
+    notes.write_text("my notes\n")
+    frame_file = next(data.glob("*/*/measurements/0000.json.gz"))
+    frame_bytes = frame_file.read_bytes()
+    for target in (notes, frame_file):
+        what = KINDS.get(command, "a datacur manifest")
+        one_line_error(
+            run(command, inputs, target),
+            f"{target} exists and is not {what}; remove it or choose another output",
+        )
+    assert notes.read_text() == "my notes\n" and frame_file.read_bytes() == frame_bytes
+    assert sorted(p.name for p in tmp_path.iterdir()) == [notes.name]
+
+
+@pytest.mark.parametrize("command", KINDS)
+def test_its_input_manifest_as_output_is_refused_and_kept(command, inputs, tmp_path):
+    data, manifest = inputs
+    copy = tmp_path / "m.parquet"
+    shutil.copyfile(manifest, copy)
+    compare = ["--compare", copy] if command == "report" else []
+    args = [command, manifest if compare else copy, *compare, "-o", copy]
+    result = CliRunner().invoke(cli, [str(a) for a in args])
+    one_line_error(result, f"{copy} exists and is not {KINDS[command]}; remove it or choose another output")
+    assert copy.read_bytes() == manifest.read_bytes()
+
+
+@pytest.mark.parametrize("command", FILE_COMMANDS)
+def test_its_own_earlier_output_is_replaced(command, inputs, tmp_path):
+    out = tmp_path / NAMES.get(command, "out")
+    for _ in range(2):
+        result = run(command, inputs, out)
+        assert result.exit_code == 0, result.output
+    assert out.is_file() and sorted(p.name for p in tmp_path.iterdir()) == [out.name]
+
+
+def test_a_report_made_before_the_generator_tag_is_replaced(inputs, tmp_path):
+    out = tmp_path / "r.html"
+    assert run("report", inputs, out).exit_code == 0
+    out.write_text(out.read_text().replace('<meta name="generator" content="datacur">\n', ""))
+    assert run("report", inputs, out).exit_code == 0
+    assert '<meta name="generator" content="datacur">' in out.read_text()
 
 
 def test_synth_out_dir_that_is_a_file_is_one_line_exit_1(inputs, tmp_path):

@@ -62,7 +62,7 @@ def test_output_and_json_on_a_manifest(tmp_path):
     assert pq.read_table(out).to_pylist() == document["rows"]
     assert document["output"] == str(out)
     again = run(str(manifest), "-o", str(manifest))
-    assert again.exit_code == 1 and "over the manifest" in again.output
+    assert again.exit_code == 1 and "exists and is not a datacur problem table" in again.output
 
 
 def test_bad_inputs(tmp_path):

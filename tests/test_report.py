@@ -287,11 +287,12 @@ def test_unwritable_output_leaves_nothing(tmp_path):
 def test_failure_keeps_an_existing_report(tmp_path):
     manifest = write_test_manifest(tmp_path / "m.parquet", routes=2, frames=10)
     out = tmp_path / "r.html"
-    out.write_text("previous")
+    write_report(manifest, out)
+    previous = out.read_bytes()
     (tmp_path / "bad.parquet").write_text("x")
     with pytest.raises(ManifestError):
         write_report(manifest, out, compare_path=tmp_path / "bad.parquet")
-    assert out.read_text() == "previous"
+    assert out.read_bytes() == previous
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.parquet", "m.parquet", "r.html"]
 
 

@@ -213,7 +213,7 @@ def test_output_is_parquet_readable_with_pyarrow(tmp_path):
 def test_the_output_never_replaces_the_manifest(tmp_path):
     path = tmp_path / "m.parquet"
     index_dataset([dataset(tmp_path)], path, workers=1)
-    with pytest.raises(OutputError, match="over the manifest"):
+    with pytest.raises(OutputError, match="exists and is not a datacur problem table"):
         validate(path, output=path)
 
 

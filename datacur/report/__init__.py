@@ -21,7 +21,7 @@ import polars as pl
 import pyarrow.parquet as pq
 
 from datacur._version import __version__
-from datacur.atomic import check_output_file, write_bytes_atomically
+from datacur.atomic import check_replaceable_file, write_bytes_atomically
 from datacur.filters import label_change as label_change_filter
 from datacur.manifest import read_manifest, read_metadata, require_columns, require_rows
 from datacur.report import aggregate, changes, filter_sections, profile, quality_sections, sections
@@ -207,6 +207,20 @@ def render_report(
     return page(f"datacur report: {name}", subtitle, built, footer), [s.title for s in built]
 
 
+#: What the head of every report holds: the generator tag, or the title of reports made before it.
+REPORT_MARKS = (b'<meta name="generator" content="datacur">', b"<title>datacur report: ")
+
+
+def is_report(path: Path) -> bool:
+    """Whether `path` is an HTML report `datacur report` wrote (a mark in its first 4 KB)."""
+    try:
+        with path.open("rb") as file:
+            head = file.read(4096)
+    except OSError:
+        return False
+    return head.startswith(b"<!doctype html>") and any(mark in head for mark in REPORT_MARKS)
+
+
 def write_report(
     manifest_path: str | os.PathLike[str],
     out_path: str | os.PathLike[str],
@@ -223,7 +237,8 @@ def write_report(
     """
     started = time.perf_counter()
     out = Path(out_path)
-    check_output_file(out, "report.html")  # before the work; the write creates missing folders
+    # before the work; the write creates missing folders
+    check_replaceable_file(out, "report.html", is_report, "a datacur report")
     ctx = build_context(manifest_path, compare_path, progress)
     require_rows(ctx.frame.height, "report", manifest_path)
     text, titles = render_report(ctx, progress, presets)

@@ -78,6 +78,7 @@ PAGE = Template("""<!doctype html>
 <head>
 <meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
+<meta name="generator" content="datacur">
 <title>$title</title>
 <style>$css</style>
 </head>

@@ -25,11 +25,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from datacur._version import __version__
-from datacur.atomic import atomic_path, check_output_file
+from datacur.atomic import atomic_path, check_replaceable_file
 from datacur.contract import check_manifest
-from datacur.errors import DatacurError, ManifestError, OutputError
+from datacur.errors import DatacurError, ManifestError
 from datacur.indexing import available_cores, index_dataset
 from datacur.manifest import path_expr, read_metadata
+from datacur.parquet_footer import FooterError, read_footer
 from datacur.pool import run_tasks
 from datacur.validation import PROBLEM_COLUMNS, PROBLEM_KINDS
 from datacur.validation.files import FileTask, check_files
@@ -146,9 +147,11 @@ def validate(
     """
     started = time.perf_counter()
     source = Path(source)
-    target = None if output is None else check_output_file(output, "problems.parquet")
-    if target is not None and source.is_file() and target.resolve() == source.resolve():
-        raise OutputError(f"cannot write the problems over the manifest {source}; choose another output")
+    target = None
+    if output is not None:
+        target = check_replaceable_file(
+            output, "problems.parquet", is_problem_table, "a datacur problem table"
+        )
     if source.is_dir():
         with tempfile.TemporaryDirectory(prefix="datacur-validate-") as folder:
             manifest = Path(folder) / "index.parquet"
@@ -164,6 +167,14 @@ def validate(
     if target is not None:
         write_problems(result, target)
     return dataclasses.replace(result, seconds=time.perf_counter() - started)
+
+
+def is_problem_table(path: Path) -> bool:
+    """Whether `path` is a problem table `datacur validate -o` wrote (its footer's metadata key)."""
+    try:
+        return METADATA_KEY in read_footer(path).key_value
+    except (FooterError, OSError):
+        return False
 
 
 def write_problems(result: ValidationResult, path: Path) -> None:
