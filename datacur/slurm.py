@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Any
 
 from datacur.errors import ScanError
 from datacur.indexing import IndexSummary, Progress, default_output, index_dataset
+from datacur.manifest import check_replaceable
 from datacur.merging import MergeSummary, merge_manifests
 from datacur.sharding import Shard
 from datacur.wording import plural
@@ -112,11 +114,19 @@ def index_on_slurm(
     if not absolute:
         raise ScanError("give at least one dataset root")
     target = Path(output) if output is not None else default_output(absolute)
+    check_replaceable(target)  # before the array runs, not at its merge
+    cluster = cluster or os.environ.get(CLUSTER_VARIABLE) or "slurm"
+    if cluster == "slurm" and shutil.which("srun") is None:
+        raise ScanError(
+            "--slurm: no SLURM here (srun is not on the PATH); run it where jobs are submitted "
+            f"(a login node), or set {CLUSTER_VARIABLE}=local to run the array as local processes"
+        )
     folder = target.parent / f".{target.name}.slurm"
+    try:
+        executor = submitit.AutoExecutor(folder=folder / "logs", cluster=cluster)
+    except (RuntimeError, ValueError) as error:  # submitit: no such cluster, or its tools missing
+        raise ScanError(f"--slurm: {error} ({CLUSTER_VARIABLE}={cluster})") from None
     folder.mkdir(parents=True, exist_ok=True)
-    executor = submitit.AutoExecutor(
-        folder=folder / "logs", cluster=cluster or os.environ.get(CLUSTER_VARIABLE) or "slurm"
-    )
     parameters: dict[str, Any] = {
         "name": "datacur-index",
         "timeout_min": time_minutes,

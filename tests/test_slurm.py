@@ -59,6 +59,40 @@ def test_the_cli_submits_waits_and_merges(dataset, tmp_path):
     assert read_manifest(out).height == 15
 
 
+def test_off_a_cluster_it_says_so_and_leaves_nothing(dataset, tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path / "no-tools"))  # no srun, no sbatch
+    monkeypatch.delenv("DATACUR_SLURM_CLUSTER", raising=False)
+    out = tmp_path / "out" / "m.parquet"
+    result = CliRunner().invoke(cli, ["index", str(dataset), "-o", str(out), "--slurm"])
+    assert result.exit_code == 1, result.output
+    assert result.output.splitlines() == [
+        "error: --slurm: no SLURM here (srun is not on the PATH); run it where jobs are submitted "
+        "(a login node), or set DATACUR_SLURM_CLUSTER=local to run the array as local processes"
+    ]
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_unknown_cluster_is_one_line(dataset, tmp_path):
+    result = CliRunner().invoke(
+        cli,
+        ["index", str(dataset), "-o", str(tmp_path / "m.parquet"), "--slurm"],
+        env={"DATACUR_SLURM_CLUSTER": "nosuch"},
+    )
+    assert result.exit_code == 1, result.output
+    assert result.output.startswith("error: --slurm: ") and "DATACUR_SLURM_CLUSTER=nosuch" in result.output
+    assert len(result.output.splitlines()) == 1 and sorted(p.name for p in tmp_path.iterdir()) == ["data"]
+
+
+def test_an_output_it_may_not_replace_is_refused_before_submitting(dataset, tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine")
+    result = CliRunner().invoke(
+        cli, ["index", str(dataset), "-o", str(notes), "--slurm"], env={"DATACUR_SLURM_CLUSTER": "local"}
+    )
+    assert result.exit_code == 1 and "exists and is not a datacur manifest" in result.output
+    assert notes.read_text() == "mine" and not (tmp_path / ".notes.txt.slurm").exists()
+
+
 @pytest.mark.parametrize(
     ("text", "minutes"), [("90", 90), ("1:30:00", 90), ("0:00:30", 1), ("2-00:00", 2880)]
 )
