@@ -322,6 +322,12 @@ class FilterReport:
         }
 
 
+def _preset_sets(preset: str, filter_name: str) -> bool:
+    """Whether a parameter of `preset` sets one of filter `filter_name`'s parameters."""
+    targets = get_preset(preset).parameters.values()
+    return any(name == filter_name for target in targets for name, _ in target)
+
+
 def filter_manifest(
     frame: pl.DataFrame,
     filters: Sequence[Entry | Step] | None = None,
@@ -337,12 +343,14 @@ def filter_manifest(
         frame = frame.collect()
     steps = build_chain(filters)
     for step in steps:
-        require_columns(
-            frame.columns,
-            step.filter.required_columns(step.params),
-            f"filter {step.name!r}",
-            step.filter.missing_columns_hint,
-        )
+        purpose, hint = f"filter {step.name!r}", step.filter.missing_columns_hint
+        if isinstance(filters, PresetChain) and not _preset_sets(filters.name, step.name):
+            # the filter's hint names options of its own (--route-policy), which this preset does not take
+            purpose = f"preset {filters.name!r} (its filter {step.name!r})"
+            hint = (
+                f"the preset cannot run on this manifest (`datacur presets {filters.name}` lists its steps)"
+            )
+        require_columns(frame.columns, step.filter.required_columns(step.params), purpose, hint)
     frame = frame.drop([c for c in OUTPUT_COLUMNS if c in frame.columns])
     view = frame.select(view_columns(steps, frame.columns))
     results = [_apply(step, view, seed) for step in steps]
@@ -501,7 +509,7 @@ def filter_manifest_file(
         frame = pl.read_parquet(path, columns=view_columns(steps, names)).rechunk()
     except pl.exceptions.ComputeError as error:
         raise damaged_parquet(rows_of, error) from None
-    decided, report = filter_manifest(frame, steps, seed=seed, keep_all=True)
+    decided, report = filter_manifest(frame, filters, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
     written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)

@@ -107,6 +107,19 @@ def test_filter_a_bench2drive_manifest(tmp_path):
     )
     assert result.exit_code == 0, result.output
     check_manifest(tmp_path / "f.parquet", "--filtered")
+    # a preset that takes --route-policy gives the same advice, and it works
+    paper = ["filter", str(out), "--preset", "paper", "-o", str(tmp_path / "p.parquet")]
+    refused = CliRunner().invoke(cli, paper)
+    assert refused.exit_code == 1 and "need --route-policy all" in refused.output
+    assert CliRunner().invoke(cli, [*paper, "--route-policy", "all"]).exit_code == 0
+    # one that fixes its route rule says it cannot run here, not to give an option it refuses
+    refused = CliRunner().invoke(cli, ["filter", str(out), "--preset", "tfpp-loader"])
+    assert refused.exit_code == 1 and refused.output.splitlines() == [
+        "error: preset 'tfpp-loader' (its filter 'route-policy') needs column(s) num_infractions, "
+        "infractions_min_speed_infractions, "
+        "which the manifest lacks; the preset cannot run on this manifest "
+        "(`datacur presets tfpp-loader` lists its steps)"
+    ]
 
 
 def test_a_non_finite_label_is_non_finite_and_other_values_keep_nan(tmp_path):
