@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -125,8 +126,43 @@ def detect_format(root: Path) -> str:
             return name
     raise ScanError(
         f"{root}: no known dataset layout found (looked for: {', '.join(plugin_names(SCANNERS))}); "
-        "check the path, or force a format with --format"
+        f"check the path, or force a format with --format{_above_routes(root, plugin_names(SCANNERS))}"
     )
+
+
+def _above_routes(root: Path, formats: Sequence[str]) -> str:
+    """A hint when `root` is itself a route folder of one of `formats` (`datacur index data/Town12_...`).
+
+    Asked through each scanner's own find_routes, on a temporary folder holding only a link to
+    `root` under its name: the scanner finds exactly that link when it takes `root` for a route. Only
+    on the error path; it lists nothing beside `root`.
+    """
+    with tempfile.TemporaryDirectory(prefix="datacur-route-") as folder:
+        link = Path(folder) / root.name
+        try:
+            link.symlink_to(root.resolve(), target_is_directory=True)
+        except OSError:
+            return ""
+        for name in formats:
+            if load_plugin(SCANNERS, name).find_routes(Path(folder)) == [link]:
+                return f"; it is a {name} route folder itself: give the folder above it ({root.resolve().parent})"
+    return ""
+
+
+def _check_roots_apart(roots: Sequence[str]) -> None:
+    """ScanError when a root is given twice or lies inside another: its routes would be read twice
+    under two names (the route check in index_dataset sees only equal relative paths)."""
+    real = [os.path.realpath(root) for root in roots]
+    for later, path in enumerate(real):
+        for earlier, other in enumerate(real[:later]):
+            if path == other:
+                raise ScanError(f"{manifest_text(roots[later])} is given twice as a root; give it once")
+            inner, outer = (later, earlier) if path.startswith(other + os.sep) else (earlier, later)
+            if real[inner].startswith(real[outer] + os.sep):
+                raise ScanError(
+                    f"{manifest_text(roots[inner])} is inside {manifest_text(roots[outer])}, also a root: "
+                    "its routes would be indexed twice; give only the outer one"
+                )
 
 
 def configured_scanner(
@@ -225,6 +261,7 @@ def index_dataset(
     for root in absolute:
         if not Path(root).is_dir():
             raise ScanError(f"{manifest_text(root)}: not a folder")
+    _check_roots_apart(absolute)
     output = Path(output) if output is not None else default_output(absolute)
     footer = check_replaceable(output)  # before the scan, not after it
     fmt, raw_params = parse_spec(fmt, "scanner")
@@ -241,7 +278,10 @@ def index_dataset(
     for root in absolute:
         found = scanner.find_routes(Path(root))
         if not found:
-            raise ScanError(f"{texts[root]}: no {fmt} route folders found; check the path or the --format")
+            raise ScanError(
+                f"{texts[root]}: no {fmt} route folders found; check the path or the --format"
+                + _above_routes(Path(root), [fmt])
+            )
         for route_dir in found:
             route = manifest_text(route_dir.relative_to(root).as_posix())
             if route in seen:

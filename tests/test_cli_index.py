@@ -59,6 +59,40 @@ def test_data_problems_exit_1_with_one_line(tmp_path):
     assert result.output.startswith("error: ") and "no known dataset layout" in result.output
 
 
+def test_a_root_given_twice_or_inside_another_is_one_line(dataset, tmp_path):
+    out = tmp_path / "m.parquet"
+    twice = run("index", dataset, tmp_path / "." / "data", "-o", out)
+    assert twice.exit_code == 1 and twice.output.splitlines() == [
+        f"error: {dataset} is given twice as a root; give it once"
+    ]
+    inner = dataset / "Accident"
+    for roots in ((dataset, inner), (inner, dataset)):
+        nested = run("index", *roots, "-o", out)
+        assert nested.exit_code == 1 and nested.output.splitlines() == [
+            f"error: {inner} is inside {dataset}, also a root: its routes would be indexed twice; "
+            "give only the outer one"
+        ]
+    assert not out.exists()
+    (tmp_path / "data2").mkdir()  # a sibling whose name starts like the root's is not inside it
+    write_route(tmp_path / "data2", "Town12_Rep0_1_0_route0_11_27_14_03_59", frames=2, results=results())
+    assert run("index", dataset, tmp_path / "data2", "-o", out, "--workers", "1").exit_code == 0
+
+
+@pytest.mark.parametrize("fmt", ["auto", "pdm-lite"])
+def test_a_route_folder_as_the_root_says_to_give_its_parent(dataset, tmp_path, fmt):
+    route = dataset / ROUTE
+    result = run("index", route, "--format", fmt, "-o", tmp_path / "m.parquet")
+    assert result.exit_code == 1 and len(result.output.splitlines()) == 1
+    assert result.output.rstrip().endswith(
+        f"; it is a pdm-lite route folder itself: give the folder above it ({route.parent})"
+    )
+    inside = run("index", route / "measurements", "-o", tmp_path / "m.parquet")  # not a route: no hint
+    assert inside.exit_code == 1 and "route folder itself" not in inside.output
+    (tmp_path / "empty").mkdir()  # beside the dataset, not a route: no hint
+    empty = run("index", tmp_path / "empty", "-o", tmp_path / "m.parquet")
+    assert empty.exit_code == 1 and "route folder itself" not in empty.output
+
+
 def test_unwritable_output_exits_1(dataset, tmp_path):
     (tmp_path / "file").write_text("x")
     result = run("index", dataset, "-o", tmp_path / "file" / "m.parquet", "--workers", "1")
