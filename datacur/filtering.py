@@ -448,7 +448,10 @@ def _column(value: Any, height: int) -> pl.Expr:
 
 def _report(decisions: pl.DataFrame, steps: list[Step], seed: int) -> FilterReport:
     """Waterfall counts from the per-row decisions."""
-    counts = decisions.group_by("_step", "drop_rule").len().drop_nulls("_step").sort("len", descending=True)
+    # most rows first, equal counts by name: the waterfall prints the same lines in the same order
+    # on every run (group_by's order is arbitrary)
+    counts = decisions.group_by("_step", "drop_rule").len().drop_nulls("_step")
+    counts = counts.sort(["len", "drop_rule"], descending=[True, False], nulls_last=True)
     rows_in = decisions.height
     step_reports = []
     for i, step in enumerate(steps):
@@ -459,7 +462,10 @@ def _report(decisions: pl.DataFrame, steps: list[Step], seed: int) -> FilterRepo
     baseline = [pl.col(f"k{i}") for i, step in enumerate(steps) if not step.filter.subsampling]
     baseline_rows = decisions.select(pl.all_horizontal(baseline).sum() if baseline else pl.len()).item()
     kept = decisions.filter(pl.col("kept"))
-    keep_reasons = dict(kept.group_by("keep_reason").len().sort("len", descending=True).rows())
+    reasons = kept.group_by("keep_reason").len()
+    keep_reasons = dict(
+        reasons.sort(["len", "keep_reason"], descending=[True, False], nulls_last=True).rows()
+    )
     return FilterReport(step_reports, decisions.height, kept.height, int(baseline_rows), keep_reasons, seed)
 
 

@@ -125,11 +125,14 @@ class SplitResult:
     rows: dict[str, int]
 
     def format(self) -> str:
-        lines = [f"{'split':<6} {self.by + 's':>10} {'routes':>8} {'rows':>12} {'share':>7}"]
+        by_route = self.by == "route"  # its groups are the routes: one column of them, not two
+        groups = "" if by_route else f" {self.by + 's':>10}"
+        lines = [f"{'split':<6}{groups} {'routes':>8} {'rows':>12} {'share':>7}"]
         total = sum(self.rows.values()) or 1
         for name in ("train", "val"):
+            groups = "" if by_route else f" {self.groups[name]:>10,}"
             lines.append(
-                f"{name:<6} {self.groups[name]:>10,} {self.routes[name]:>8,} {self.rows[name]:>12,} "
+                f"{name:<6}{groups} {self.routes[name]:>8,} {self.rows[name]:>12,} "
                 f"{self.rows[name] / total:>7.1%}"
             )
         shown = ", ".join(self.val_groups[:10]) + (" ..." if len(self.val_groups) > 10 else "")

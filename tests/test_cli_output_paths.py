@@ -148,8 +148,9 @@ def test_synth_out_dir_that_is_a_file_is_one_line_exit_1(inputs, tmp_path):
     target.write_text("x")
     one_line_error(
         run("synth", inputs, target),
-        f"{target} is not an empty directory; choose a new output directory or empty it first",
+        f"{target} is a file; give a new or empty output directory",
     )
+    assert target.read_text() == "x"
 
 
 def test_helpers(tmp_path):

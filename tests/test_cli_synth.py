@@ -131,7 +131,7 @@ def test_out_dir_that_is_a_file(tmp_path):  # an output problem, as for every co
     target.write_text("x")
     result = _run(str(target), "--routes", "1", *SMALL)
     assert result.exit_code == 1
-    assert result.output.startswith(f"error: {target} is not an empty directory")
+    assert result.output.startswith(f"error: {target} is a file; give a new or empty output directory")
 
 
 def test_a_write_that_fails_exits_1_with_one_line_and_empties_the_folder(tmp_path):

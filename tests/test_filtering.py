@@ -262,6 +262,24 @@ def test_scalar_results_are_broadcast():
     assert out["drop_rule"].to_list() == ["no"] * 3 and report.rows_out == 0
 
 
+def test_equal_counts_are_listed_by_name_on_every_run():
+    """group_by's order is arbitrary: the waterfall's reasons with equal counts come by name."""
+    frame = manifest(route_rows(frames=40))
+    names = ["zeta", "alpha", "mid", "beta"]
+
+    def by_frame(f, p, s):
+        index = f["frame"].to_numpy() % 8
+        reason = pl.Series([names[i % 4] for i in index])
+        keep = index >= 4
+        return FilterResult(keep=keep, reason=reason, keep_reason=pl.Series([names[i % 4] for i in index]))
+
+    step = Step("four", Filter("four", "four reasons alike", by_frame), {})
+    for _ in range(10):
+        _, report = filter_manifest(frame, [step])
+        assert list(report.steps[0].reasons) == ["alpha", "beta", "mid", "zeta"]
+        assert list(report.keep_reasons) == ["alpha", "beta", "mid", "zeta"]
+
+
 def test_empty_chain_keeps_everything():
     frame = manifest(route_rows(frames=3))
     out, report = filter_manifest(frame, [])

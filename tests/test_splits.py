@@ -123,6 +123,13 @@ def test_split_file_records_lineage_and_keeps_rows(tmp_path):
     step = read_metadata(result.output)["lineage"][-1]
     assert step["command"] == "split" and step["parameters"]["val"] == ["r2"] and step["rows_out"] == 9
     assert "val routes: r2" in result.format()
+    assert result.format().splitlines()[:3] == [  # by route: one column of routes, not two
+        "split    routes         rows   share",
+        "train         2            7   77.8%",
+        "val           1            2   22.2%",
+    ]
+    by_town = split_manifest_file(path, by="town", val=["Town01"], output=tmp_path / "t.parquet")
+    assert by_town.format().splitlines()[0] == "split       towns   routes         rows   share"
     rows = pl.read_parquet(result.output)
     assert rows.select("route", "frame").equals(pl.read_parquet(path).select("route", "frame"))
 

@@ -150,7 +150,9 @@ def synthesize(
     frames = (low, high)
     _check(routes, seed, frames, nested, list(sensors or []))
     root = Path(out_dir)
-    if root.exists() and (not root.is_dir() or any(root.iterdir())):
+    if root.exists() and not root.is_dir():
+        raise OutputError(f"{root} is a file; give a new or empty output directory")
+    if root.exists() and any(root.iterdir()):
         raise OutputError(
             f"{root} is not an empty directory; choose a new output directory or empty it first"
         )
