@@ -58,9 +58,11 @@ class MetricsResult:
         return orjson.dumps(self.to_dict(), option=orjson.OPT_INDENT_2).decode()
 
     def format(self) -> str:
-        inputs = "; ".join(f"{s['input']}: {s['kind']}, {s['records']} records" for s in self.sources)
+        inputs = "; ".join(
+            f"{s['input']}: {s['kind']}, {plural(s['records'], 'record')}" for s in self.sources
+        )
         lines = [
-            f"{self.routes.height} routes ({inputs})",
+            f"{plural(self.routes.height, 'route')} ({inputs})",
             f"formula {self.formula} ({FORMULAS[self.formula]}), penalty scale {self.penalty_scale:g}",
         ]
         if self.groups is None:
@@ -69,7 +71,8 @@ class MetricsResult:
             lines += _group_table(self.groups, self.by)
         lines += _summary_lines(self.summary.to_dicts()[0], self.formula)
         lines.append(
-            f"score check: {self.mismatches} of {self.routes.height} routes differ from their recorded "
+            f"score check: {self.mismatches} of {plural(self.routes.height, 'route')} "
+            f"{'differs' if self.mismatches == 1 else 'differ'} from their recorded "
             "IS or DS (recomputed from the infractions)"
         )
         lines += _mismatch_lines(self.routes)
@@ -110,18 +113,20 @@ def _group_table(groups: pl.DataFrame, by: str) -> list[str]:
     width = max([len(by), *(len(g) for g in groups[by].fill_null("-"))])
     lines = [
         f"{by:<{width}} {'routes':>6} {'RC':>6} {'IS':>6} {'DS':>6} {'DS rec':>6} {'km':>8} "
-        f"{'I':>6} {'DS^':>6} {'x_max':>6} {'mismatches':>10}"
+        f"{'I':>6} {'DS^':>6} {'x_max':>6} {'mismatched':>10}"
     ]
     for row in groups.iter_rows(named=True):
-        mismatches = (row["is_mismatches"] or 0) + (row["ds_mismatches"] or 0)
         lines.append(
             f"{row[by] or '-':<{width}} {row['routes']:>6} {_cell(row['rc_mean'], '.1f', 6)} "
             f"{_cell(row['is_mean'], '.3f', 6)} {_cell(row['ds_mean'], '.1f', 6)} "
             f"{_cell(row['ds_recorded_mean'], '.1f', 6)} {_cell(row['km_total'], '.3f', 8)} "
             f"{_cell(row['coefficient_pooled'], '.3f', 6)} {_cell(row['ds_norm_pooled'], '.1f', 6)} "
-            f"{_cell(row['x_max'], '.3f', 6)} {mismatches:>10}"
+            f"{_cell(row['x_max'], '.3f', 6)} {row['mismatched_routes'] or 0:>10}"
         )
-    lines.append("(RC, IS, DS: means over routes; km: total driven; I, DS^, x_max: pooled over the km)")
+    lines.append(
+        "(RC, IS, DS: means over routes; km: total driven; I, DS^, x_max: pooled over the km; "
+        "mismatched: routes whose IS or DS differs from the recorded one)"
+    )
     return lines
 
 
@@ -131,7 +136,7 @@ def _number(value: object, spec: str) -> str:
 
 def _summary_lines(summary: dict[str, Any], formula: str) -> list[str]:
     lines = [
-        f"mean over {summary['routes']} routes: RC {_number(summary['rc_mean'], '.2f')}, "
+        f"mean over {plural(summary['routes'], 'route')}: RC {_number(summary['rc_mean'], '.2f')}, "
         f"IS {_number(summary['is_mean'], '.3f')} (recorded {_number(summary['is_recorded_mean'], '.3f')}), "
         f"DS {_number(summary['ds_mean'], '.2f')} (recorded {_number(summary['ds_recorded_mean'], '.2f')}), "
         f"I {_number(summary['coefficient_mean'], '.3f')}, DS^ {_number(summary['ds_norm_mean'], '.2f')}"
@@ -143,7 +148,7 @@ def _summary_lines(summary: dict[str, Any], formula: str) -> list[str]:
     ]
     lines.append(
         f"pooled over {_number(summary['km_total'], '.3f')} km driven of "
-        f"{_number(summary['route_length_km_total'], '.3f')} km ({summary['routes_measured']} routes "
+        f"{_number(summary['route_length_km_total'], '.3f')} km ({plural(summary['routes_measured'], 'route')} "
         f"with a length): RC {_number(summary['rc_pooled'], '.2f')}, "
         f"I {_number(summary['coefficient_pooled'], '.4f')}, DS^ {_number(summary['ds_norm_pooled'], '.2f')}"
     )

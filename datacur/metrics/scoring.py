@@ -270,6 +270,7 @@ def aggregate(
         pl.col("ds_norm").mean().alias("ds_norm_mean"),
         pl.col("is_mismatch").sum().alias("is_mismatches"),
         pl.col("ds_mismatch").sum().alias("ds_mismatches"),
+        (pl.col("is_mismatch") | pl.col("ds_mismatch")).sum().alias("mismatched_routes"),
         measured.sum().alias("routes_measured"),
         pl.col("route_length_km").filter(measured).sum().alias("route_length_km_total"),
         pl.col("route_length_km").filter(measured).mean().alias("route_length_km_mean"),
