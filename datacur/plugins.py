@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, Final, Literal, overload
 
 from datacur._version import __version__
 from datacur.errors import PluginError
+from datacur.wording import did_you_mean
 
 __all__ = [
     "ANALYZERS",
@@ -145,11 +146,8 @@ def load_plugin(group: Group, name: str) -> Scanner | Filter | Analyzer:
 
 def unknown_plugin_message(group: str, name: str) -> str:
     """`unknown filter 'x'` plus the closest known name and the full list."""
-    import difflib  # here, not at the top: only a name that is not found needs it
-
     known = plugin_names(group)
     kind = _KIND.get(group, "plugin")
-    close = difflib.get_close_matches(name, known, n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
+    hint = did_you_mean(name, known)
     listing = ", ".join(known) if known else "none installed"
     return f"unknown {kind} {name!r}.{hint} Known {kind}s: {listing}."

@@ -16,7 +16,6 @@ resolves a preset into the steps `filter_manifest` runs (and records it in the l
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -24,6 +23,7 @@ from typing import Any
 from datacur.errors import PluginError
 from datacur.params import Param, normalise_key
 from datacur.plugins import FILTERS, load_plugin
+from datacur.wording import did_you_mean
 
 #: A (filter name, parameter name) of a preset's chain.
 Target = tuple[str, str]
@@ -153,9 +153,7 @@ def get_preset(name: str) -> Preset:
     """The preset called `name`; PluginError with a did-you-mean and the known names otherwise."""
     if name in PRESETS:
         return PRESETS[name]
-    starting = [known for known in PRESETS if known.startswith(name.casefold())] if name else []
-    close = starting[:1] or difflib.get_close_matches(name.casefold(), list(PRESETS), n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
+    hint = did_you_mean(name, list(PRESETS))
     raise PluginError(f"unknown preset {name!r}.{hint} Known presets: {', '.join(PRESETS)}.")
 
 

@@ -94,3 +94,33 @@ def test_parse_sensors():
     for bad in ("measurements", "rgb,radar", ","):
         with pytest.raises(DatacurError, match="use 'all', 'none' or some of: "):
             parse_sensors(bad)
+
+
+@pytest.mark.parametrize(
+    ("args", "hint"),
+    [
+        (["indx"], "No such command 'indx'. Did you mean 'index'?"),
+        (["reprot", "x"], "No such command 'reprot'. Did you mean 'report'?"),
+        (["index", ".", "--format", "pdm"], "unknown scanner 'pdm'. Did you mean 'pdm-lite'?"),
+        (["filter", "x.parquet", "--preset", "TFPP"], "unknown preset 'TFPP'. Did you mean 'tfpp-loader'?"),
+    ],
+)
+def test_a_mistyped_name_is_a_usage_error_with_a_did_you_mean(args, hint, tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from datacur.cli import cli
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "x.parquet").write_bytes(b"PAR1")
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 2 and hint in result.output, result.output
+
+
+def test_did_you_mean():
+    from datacur.wording import did_you_mean
+
+    assert did_you_mean("pdm", ["bench2drive", "pdm-lite"]) == " Did you mean 'pdm-lite'?"
+    assert did_you_mean("Bench", ["bench2drive", "pdm-lite"]) == " Did you mean 'bench2drive'?"
+    assert did_you_mean("lable-change", ["label-change", "valid"]) == " Did you mean 'label-change'?"
+    assert did_you_mean("zzz", ["label-change", "valid"]) == ""
+    assert did_you_mean("", ["valid"]) == ""

@@ -17,6 +17,7 @@ import click
 from datacur._version import __version__
 from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.errors import DatacurError, damaged_parquet
+from datacur.wording import did_you_mean
 
 #: command name -> the line `datacur --help` lists it with (so that listing the commands imports
 #: none of them: ~0.1 s instead of ~1 s). Command NAME is `NAME_command` in `datacur.cli.NAME`.
@@ -54,6 +55,13 @@ class _Group(click.Group):
         module, function = command_location(name)
         command: click.Command = getattr(importlib.import_module(module), function)
         return command
+
+    def resolve_command(
+        self, ctx: click.Context, args: list[str]
+    ) -> tuple[str | None, click.Command | None, list[str]]:
+        if args and args[0] not in COMMANDS and not args[0].startswith("-") and not ctx.resilient_parsing:
+            ctx.fail(f"No such command {args[0]!r}.{did_you_mean(args[0], list(COMMANDS))}")
+        return super().resolve_command(ctx, args)
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         with formatter.section("Commands"):
