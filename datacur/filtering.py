@@ -462,10 +462,9 @@ def _report(decisions: pl.DataFrame, steps: list[Step], seed: int) -> FilterRepo
     baseline = [pl.col(f"k{i}") for i, step in enumerate(steps) if not step.filter.subsampling]
     baseline_rows = decisions.select(pl.all_horizontal(baseline).sum() if baseline else pl.len()).item()
     kept = decisions.filter(pl.col("kept"))
-    reasons = kept.group_by("keep_reason").len()
-    keep_reasons = dict(
-        reasons.sort(["len", "keep_reason"], descending=[True, False], nulls_last=True).rows()
-    )
+    by_reason = kept.group_by("keep_reason").len()
+    by_reason = by_reason.sort(["len", "keep_reason"], descending=[True, False], nulls_last=True)
+    keep_reasons = dict(by_reason.rows())
     return FilterReport(step_reports, decisions.height, kept.height, int(baseline_rows), keep_reasons, seed)
 
 
