@@ -3,6 +3,7 @@ files written, and warnings still on stderr."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
@@ -37,6 +38,7 @@ COMMANDS = {
         "-o",
         work / "s.parquet",
     ],
+    "validate": lambda root, work: ["validate", work / "m.parquet", "-o", work / "p.parquet"],
     "merge": lambda root, work: [
         "merge",
         work / "shard0.parquet",
@@ -92,3 +94,15 @@ def test_a_warning_still_goes_to_stderr(indexed, tmp_path):
     again = run("filter", filtered, "-o", tmp_path / "again.parquet", "-q")  # a filtered manifest has gaps
     assert again.exit_code == 0 and again.stdout == ""
     assert again.stderr.startswith("warning: ") and "have no frame t-1" in again.stderr
+
+
+def test_validate_quiet_and_strict_tell_by_the_exit_status(indexed, tmp_path):
+    broken = tmp_path / "data"
+    shutil.copytree(indexed, broken)
+    next(broken.glob("*/*/measurements/0001.json.gz")).write_bytes(b"")
+    clean = run("validate", indexed, "--strict", "-q", "--workers", "1")
+    assert clean.exit_code == 0 and clean.output == ""
+    found = run("validate", broken, "--strict", "-q", "--workers", "1")
+    assert found.exit_code == 1 and found.output == ""
+    both = run("validate", indexed, "-q", "--json")
+    assert both.exit_code == 2 and "give --json or -q/--quiet, not both" in both.output
