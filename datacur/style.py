@@ -206,6 +206,21 @@ class StyleResult:
     reaction_frames: int
     summary: pl.DataFrame
     episodes: pl.DataFrame
+    #: runs of frame numbers missing inside the routes: episodes are cut there
+    gaps: int = 0
+    #: whether a `datacur filter` step of the manifest's lineage dropped rows
+    filtered: bool = False
+
+    @property
+    def warning(self) -> str | None:
+        """What `datacur style` warns about on stderr: a filtered manifest with gaps, else None."""
+        if not (self.filtered and self.gaps):
+            return None
+        return (
+            f"{self.path} is a filtered manifest, with {plural(self.gaps, 'gap')} in its routes' frames: "
+            "episodes are cut at each gap and a stop across one is missed; run style on the manifest "
+            "`datacur index` wrote"
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of `datacur style --json` (docs/commands/style.md)."""
@@ -236,6 +251,7 @@ class StyleResult:
             "frames": self.frames,
             "reaction_frames": self.reaction_frames,
             "episodes": self.episodes.height,
+            "gaps": self.gaps,
             "kinds": rows,
         }
 
@@ -321,7 +337,9 @@ def read_reactions(path: str | os.PathLike[str], extra: Sequence[str] = ()) -> t
 
     metadata = read_metadata(path)
     names = pq.read_schema(path).names
-    require_columns(names, COLUMNS, f"the style statistics ({path})", _HINT)
+    fmt = metadata.get("format")
+    hint = _HINT if fmt in (None, "pdm-lite") else f"only PDM-Lite manifests have them (this one is {fmt})"
+    require_columns(names, COLUMNS, f"the style statistics ({path})", hint)
     wanted = [*COLUMNS, *GROUPS, "valid", *extra]
     frame = pl.read_parquet(Path(path), columns=[name for name in dict.fromkeys(wanted) if name in names])
     return frame, manifest_fps(metadata, path)
@@ -337,6 +355,7 @@ def style_manifest_file(path: str | os.PathLike[str], by: str | None = None) -> 
     require_rows(frame.height, "describe", path)
     episodes = reaction_episodes(frame, fps)
     valid = int(frame["valid"].fill_null(False).sum()) if "valid" in frame.columns else frame.height
+    gaps = frame.select((pl.col("frame").sort().diff().over("route") > 1).sum()).item()
     return StyleResult(
         path=Path(path),
         by=by,
@@ -345,4 +364,15 @@ def style_manifest_file(path: str | os.PathLike[str], by: str | None = None) -> 
         reaction_frames=int(frame["reaction_kind"].is_not_null().sum()),
         summary=style_summary(episodes, by),
         episodes=episodes,
+        gaps=int(gaps),
+        filtered=dropped_rows(read_metadata(path)),
+    )
+
+
+def dropped_rows(metadata: dict[str, Any]) -> bool:
+    """Whether a `datacur filter` step of the lineage dropped rows (not a --keep-all one)."""
+    steps = metadata.get("lineage") or []
+    return any(
+        step.get("command") == "filter" and not (step.get("parameters") or {}).get("keep_all")
+        for step in steps
     )

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from datacur.cli.options import echo_summary
 from datacur.style import GROUPS, style_manifest_file
 
 
@@ -21,4 +22,4 @@ def style_command(manifest: Path, by: str | None, as_json: bool) -> None:
     """Reaction episodes of MANIFEST's expert per object kind: onset and stopping distances, peak
     deceleration and the share of reactions to objects the LiDAR does not see (docs/style.md)."""
     result = style_manifest_file(manifest, by=by)
-    click.echo(result.to_json() if as_json else result.format())
+    echo_summary(result.to_json() if as_json else result.format(), False, [result.warning])
