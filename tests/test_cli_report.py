@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import polars as pl
 import pytest
 from click.testing import CliRunner
 from test_report_aggregate import manifest_frame, write_test_manifest
@@ -49,6 +50,16 @@ def test_output_option_and_compare(manifests, tmp_path):
     assert f"wrote {out}" in result.output
     assert '<section id="compare">' in out.read_text(encoding="utf-8")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["copy.parquet", "custom.html"]  # not the default
+    assert result.stderr == ""  # the filtered manifest's frames are all in the raw one
+
+
+def test_compare_the_wrong_way_round_is_warned_about(manifests, tmp_path):
+    raw, filtered = manifests
+    result = run(str(filtered), "--compare", str(raw), "-o", str(tmp_path / "r.html"))
+    assert result.exit_code == 0 and result.stdout.startswith("wrote ")
+    missing = 360 - pl.read_parquet(filtered).height  # the raw frames the filtered manifest lacks
+    assert result.stderr.startswith(f"warning: {missing} of the 360 frames {raw} keeps are not in {filtered}")
+    assert "(or are the two swapped)?" in result.stderr and result.stderr.count("\n") == 1
 
 
 def test_help_lists_the_options():

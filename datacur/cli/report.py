@@ -36,4 +36,4 @@ def report_command(
         summary = write_report(
             manifest, output or default_output(manifest), compare, progress=progress, presets=presets
         )
-    echo_summary(summary.format(), quiet)
+    echo_summary(summary.format(), quiet, [summary.warning])

@@ -75,6 +75,21 @@ class ReportSummary:
     compared_frames: int | None
     sections: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    #: the compared manifest's kept frames that are not in the manifest (0: it is a subset)
+    missing_before: int = 0
+    compared_path: Path | None = None
+    manifest_path: Path | None = None
+
+    @property
+    def warning(self) -> str | None:
+        """What `datacur report` warns about on stderr: a compared manifest not made from this one."""
+        if not self.missing_before or self.compared_frames is None:
+            return None
+        return (
+            f"{self.missing_before:,} of the {self.compared_frames:,} frames {self.compared_path} keeps "
+            f"are not in {self.manifest_path}: was it filtered from another manifest (or are the two "
+            "swapped)? --compare expects MANIFEST before filtering and OTHER after"
+        )
 
     def format(self) -> str:
         """The line `datacur report` prints when the report is written."""
@@ -245,11 +260,16 @@ def write_report(
     if progress:
         progress(f"writing {out.name}")
     written = write_bytes_atomically(text.encode("utf-8"), out)
+    compared = changes.kept_rows(ctx.other) if ctx.other is not None else None
+    found = int(ctx.kept.sum()) if compared is not None and ctx.kept is not None else 0
     return ReportSummary(
         path=out,
         bytes=written,
         frames=ctx.frame.height,
-        compared_frames=changes.kept_rows(ctx.other) if ctx.other is not None else None,
+        compared_frames=compared,
         sections=titles,
         seconds=time.perf_counter() - started,
+        missing_before=max(compared - found, 0) if compared is not None else 0,
+        compared_path=Path(compare_path) if compare_path is not None else None,
+        manifest_path=Path(manifest_path),
     )
