@@ -628,11 +628,13 @@ def format_waterfall(report: FilterReport) -> str:
         why = ", ".join(f"{rule} {count:,}" for rule, count in step.reasons.items())
         line = f"{'  - ' + step.name:<{width}} {step.dropped:>11,} {pct(step.dropped, report.rows_in)}"
         lines.append(line + (f"  ({why})" if why else ""))
+    out = "rows kept" if report.keep_all else "rows out"  # --keep-all writes every row, kept marked
+    written = f" (all {report.rows_in:,} written, kept marked)" if report.keep_all else ""
     lines.append(
-        f"{'rows out':<{width}} {report.rows_out:>11,} {pct(report.rows_out, report.rows_in)} of rows in"
+        f"{out:<{width}} {report.rows_out:>11,} {pct(report.rows_out, report.rows_in)} of rows in{written}"
     )
     for label, count in kept:
-        lines.append(f"{'  ' + label:<{width}} {count:>11,} {pct(count, report.rows_out)} of rows out")
+        lines.append(f"{'  ' + label:<{width}} {count:>11,} {pct(count, report.rows_out)} of {out}")
     if report.epoch_factor is not None:
         lines.append(
             f"{'epoch factor':<{width}} {report.epoch_factor:>10.2f}x  ({report.rows_out:,} of the "

@@ -9,6 +9,7 @@ the declared defaults. Every message names the plugin kind, the plugin and the p
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -155,7 +156,9 @@ def _scalar(kind: str, value: Any, where: str) -> Any:
                 return int(value.strip())
             except ValueError:
                 pass
-        raise PluginError(f"{where}: expected an integer, got {value!r}")
+        digits = re.fullmatch(r"[A-Za-z_]+(\d+)", value.strip()) if isinstance(value, str) else None
+        hint = f" (did you mean {int(digits.group(1))}?)" if digits else ""  # val_towns=Town13: 13
+        raise PluginError(f"{where}: expected an integer, got {value!r}{hint}")
     try:  # float
         number = float(value.strip()) if isinstance(value, str) else float(value)
     except (TypeError, ValueError):

@@ -72,8 +72,12 @@ def test_output_option_and_keep_all(raw, tmp_path):
     assert frame.filter(pl.col("kept"))["drop_reason"].null_count() == frame["kept"].sum()
     assert frame.filter(~pl.col("kept"))["keep_reason"].null_count() == (~frame["kept"]).sum()
     assert read_metadata(out)["lineage"][-1]["parameters"]["keep_all"] is True
+    kept_line = next(line for line in result.output.splitlines() if line.startswith("rows kept"))
+    assert kept_line.endswith(f"of rows in (all {source.height:,} written, kept marked)")
+    assert "rows out" not in result.output
     result = run(raw, "--output", tmp_path / "plain.parquet")
     assert result.exit_code == 0
+    assert "rows out" in result.output and "rows kept" not in result.output
     assert read_manifest(tmp_path / "plain.parquet").height == frame["kept"].sum()
 
 

@@ -87,8 +87,10 @@ def test_repetitions_are_integers():
     assert rows["repetition"].to_list() == [0, 2]
     rows, _ = kept("repetitions", selection_frame(), exclude=[1])
     assert rows["repetition"].to_list() == [0, 2, None]
-    with pytest.raises(PluginError, match="expected an integer"):
+    with pytest.raises(PluginError, match="expected an integer, got 'zero'$"):
         load_plugin(FILTERS, "repetitions").parse_params({"include": "zero"})
+    with pytest.raises(PluginError, match=r"expected an integer, got 'Town13' \(did you mean 13\?\)$"):
+        load_plugin(FILTERS, "tfpp-routes").parse_params({"val_towns": "Town13"})
 
 
 @pytest.mark.parametrize("name", ["towns", "scenarios", "repetitions"])
