@@ -1,4 +1,5 @@
 import os
+import shutil
 
 import polars as pl
 import pytest
@@ -79,8 +80,12 @@ def test_several_roots_in_one_manifest(dataset, tmp_path):
     frame = read_manifest(out)
     assert frame.height == 9 and set(frame["root"]) == {str(dataset), str(other)}
     assert read_metadata(out)["roots"] == [str(dataset), str(other)]
-    with pytest.raises(ScanError, match="is in both"):
+    with pytest.raises(ScanError, match="is given twice as a root"):
         index_dataset([dataset, dataset], tmp_path / "dup.parquet", workers=1)
+    copy = tmp_path / "copy"
+    shutil.copytree(other, copy)  # another root holding the same route: one of the two is meant
+    with pytest.raises(ScanError, match="route Accident/Town05_Rep0_1_0_route0_01_01_00_00_00 is in both"):
+        index_dataset([other, copy], tmp_path / "dup.parquet", workers=1)
 
 
 def test_root_without_routes_and_unknown_layout(tmp_path):
