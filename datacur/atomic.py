@@ -2,9 +2,9 @@
 
 `check_output_file` refuses a path that cannot become a file (an existing folder, or a parent that
 is a file); `check_replaceable_file` also refuses an existing file the command did not write (a
-typo in -o must not destroy data); `make_parent_folders` also creates the missing parent folders; `atomic_path` writes to a
-temporary file in the target folder, renamed over the target only when complete. `make_output_folder`
-is the same for an output folder (`datacur synth`).
+typo in -o must not destroy data); `make_parent_folders` also creates the missing parent folders;
+`atomic_path` writes to a temporary file in the target folder, renamed over the target only when
+complete. `make_output_folder` is the same for an output folder (`datacur synth`).
 """
 
 from __future__ import annotations

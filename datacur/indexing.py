@@ -153,16 +153,16 @@ def _check_roots_apart(roots: Sequence[str]) -> None:
     """ScanError when a root is given twice or lies inside another: its routes would be read twice
     under two names (the route check in index_dataset sees only equal relative paths)."""
     real = [os.path.realpath(root) for root in roots]
-    for later, path in enumerate(real):
-        for earlier, other in enumerate(real[:later]):
-            if path == other:
+    for later in range(len(real)):
+        for earlier in range(later):
+            if real[later] == real[earlier]:
                 raise ScanError(f"{manifest_text(roots[later])} is given twice as a root; give it once")
-            inner, outer = (later, earlier) if path.startswith(other + os.sep) else (earlier, later)
-            if real[inner].startswith(real[outer] + os.sep):
-                raise ScanError(
-                    f"{manifest_text(roots[inner])} is inside {manifest_text(roots[outer])}, also a root: "
-                    "its routes would be indexed twice; give only the outer one"
-                )
+            for inner, outer in ((later, earlier), (earlier, later)):
+                if os.path.commonpath([real[inner], real[outer]]) == real[outer]:
+                    raise ScanError(
+                        f"{manifest_text(roots[inner])} is inside {manifest_text(roots[outer])}, also a "
+                        "root: its routes would be indexed twice; give only the outer one"
+                    )
 
 
 def configured_scanner(

@@ -365,11 +365,11 @@ def style_manifest_file(path: str | os.PathLike[str], by: str | None = None) -> 
         summary=style_summary(episodes, by),
         episodes=episodes,
         gaps=int(gaps),
-        filtered=dropped_rows(read_metadata(path)),
+        filtered=_dropped_rows(read_metadata(path)),
     )
 
 
-def dropped_rows(metadata: dict[str, Any]) -> bool:
+def _dropped_rows(metadata: dict[str, Any]) -> bool:
     """Whether a `datacur filter` step of the lineage dropped rows (not a --keep-all one)."""
     steps = metadata.get("lineage") or []
     return any(
