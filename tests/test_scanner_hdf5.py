@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -90,3 +92,32 @@ def test_a_folder_without_index_is_refused_with_what_to_do(tmp_path):
     (tmp_path / "x" / "a.h5").write_bytes(b"")
     with pytest.raises(ScanError, match="no datacur index.json; not a folder of label packs"):
         index_dataset([tmp_path / "x"], tmp_path / "m.parquet", fmt="hdf5", workers=1)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda index: b"", "index.json: not JSON (empty or truncated?)"),
+        (lambda index: b"[1]", "index.json: not a datacur pack index (no 'datacur_packs' key)"),
+        (lambda index: json.dumps({"datacur_packs": 2}).encode(), "index.json: no 'arrow_schema' text"),
+        (
+            lambda index: json.dumps(index | {"arrow_schema": "!!"}).encode(),
+            "index.json: 'arrow_schema' cannot be decoded (",
+        ),
+        (
+            lambda index: json.dumps(index | {"arrow_schema": "aGVsbG8="}).encode(),
+            "index.json: 'arrow_schema' cannot be decoded (",
+        ),
+        (lambda index: json.dumps(index | {"fps": "4"}).encode(), "index.json: 'fps' is '4', not a number"),
+    ],
+)
+def test_a_damaged_index_json_is_one_error_naming_it(packs, tmp_path, change, message):
+    """Not a KeyError or binascii.Error traceback: what is wrong, in which file, and what to do."""
+    index_path = packs / "index.json"
+    index_path.write_bytes(change(json.loads(index_path.read_text())))
+    with pytest.raises(ScanError) as raised:
+        index_dataset([packs], tmp_path / "m.parquet", fmt="hdf5", workers=1)
+    text = str(raised.value)
+    assert text.startswith(str(index_path)) and message in text and "\n" not in text
+    assert "re-export the packs with `datacur export MANIFEST --format hdf5 -o FOLDER`" in text
+    assert not (tmp_path / "m.parquet").exists()

@@ -31,6 +31,46 @@ def _index(root: Path) -> dict[str, Any] | None:
     return document if isinstance(document, dict) and "datacur_packs" in document else None
 
 
+_EXPORT = "`datacur export MANIFEST --format hdf5 -o FOLDER`"
+
+
+def _index_problem(root: Path) -> str:
+    """Why the index.json of `root` is not a datacur pack index, in one line."""
+    path = root / INDEX_NAME
+    where = manifest_text(str(path))
+    if not path.is_file():
+        return (
+            f"{manifest_text(str(root))}: no datacur {INDEX_NAME}; not a folder of label packs "
+            f"(write one with {_EXPORT})"
+        )
+    try:
+        json.loads(path.read_text())
+    except OSError as error:
+        return f"{where}: cannot be read ({error.strerror or error})"
+    except ValueError:
+        return f"{where}: not JSON (empty or truncated?); re-export the packs with {_EXPORT}"
+    return f"{where}: not a datacur pack index (no 'datacur_packs' key); re-export the packs with {_EXPORT}"
+
+
+def _packed_schema(root: Path, index: dict[str, Any]) -> tuple[pa.Schema, float]:
+    """The packed columns' schema and the fps an index.json records; ScanError naming the file and
+    the key when one is missing or unreadable."""
+    where = manifest_text(str(root / INDEX_NAME))
+    fps = index.get("fps") or 0.0
+    if isinstance(fps, bool) or not isinstance(fps, int | float):
+        raise ScanError(f"{where}: 'fps' is {fps!r}, not a number; re-export the packs with {_EXPORT}")
+    text = index.get("arrow_schema")
+    if not isinstance(text, str):
+        raise ScanError(f"{where}: no 'arrow_schema' text; re-export the packs with {_EXPORT}")
+    try:
+        return decode_schema(text), float(fps)
+    except Exception as error:  # binascii.Error, pyarrow's ArrowInvalid: any undecodable text
+        raise ScanError(
+            f"{where}: 'arrow_schema' cannot be decoded ({error}); re-export the packs "
+            f"with {_EXPORT}"
+        ) from None
+
+
 def pack_manifest_schema(packed: pa.Schema | None) -> pa.Schema:
     """The required columns (with the packed type where a required column was packed), then the
     other packed columns in their exported order (None: none packed)."""
@@ -60,12 +100,10 @@ class Hdf5PackScanner(Scanner):
         for root in roots:
             index = _index(root)
             if index is None:
-                raise ScanError(
-                    f"{manifest_text(str(root))}: no datacur {INDEX_NAME}; not a folder of label packs "
-                    "(write one with `datacur export MANIFEST --format hdf5 -o FOLDER`)"
-                )
-            schemas.append(decode_schema(index["arrow_schema"]))
-            configured.fps = float(index.get("fps") or 0.0)
+                raise ScanError(_index_problem(root))
+            schema, fps = _packed_schema(root, index)
+            schemas.append(schema)
+            configured.fps = fps
         if any(schema != schemas[0] for schema in schemas):
             raise ScanError("the pack folders hold different columns; index them separately")
         configured.packed = schemas[0]
