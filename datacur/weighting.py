@@ -19,7 +19,7 @@ import numpy as np
 import polars as pl
 
 from datacur.analyzers.base import Analyzer
-from datacur.atomic import check_replaceable_file, write_bytes_atomically
+from datacur.atomic import atomic_path, check_replaceable_file, write_bytes_atomically
 from datacur.class_weights import LabelTable, balanced_weights
 from datacur.errors import DatacurError, ManifestError, PluginError
 from datacur.labels import (
@@ -338,11 +338,15 @@ def is_weights_json(path: Path) -> bool:
     return isinstance(document, dict) and document.keys() >= WEIGHTS_KEYS
 
 
+def weights_json(document: Mapping[str, Any]) -> bytes:
+    """The weights document as the JSON text weights.json holds."""
+    return (json.dumps(json_ready(dict(document)), indent=2, allow_nan=False) + "\n").encode("utf-8")
+
+
 def write_weights_json(document: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
     """Write the weights document as JSON atomically (a temp file beside `path`, then os.replace)."""
     path = Path(path)
-    text = json.dumps(json_ready(dict(document)), indent=2, allow_nan=False) + "\n"
-    write_bytes_atomically(text.encode("utf-8"), path)
+    write_bytes_atomically(weights_json(document), path)
     return path
 
 
@@ -457,7 +461,12 @@ def weigh_manifest_file(
     require_rows(frame.height, "weight", manifest)
     document = {"manifest": str(manifest), **compute_weights(frame, specs, classes)}
     result = WeightsResult(document, target)
-    if column_output is not None:
+    if column_output is None:
+        write_weights_json(document, target)
+        return result
+    # the JSON's temporary file first: a folder it cannot be written to fails before the Parquet
+    # file is written, so an error leaves neither output
+    with atomic_path(target) as json_tmp:
         added = weight_columns(frame, specs, classes)  # what with_weight_columns adds, named for the lineage
         weighted = _with_columns(frame, added)
         parameters = {"analyzers": specs, "classes": list(classes)}
@@ -468,5 +477,5 @@ def weigh_manifest_file(
             list(added),
             weighted.height,
         )
-    write_weights_json(document, target)
+        json_tmp.write_bytes(weights_json(document))
     return result

@@ -1,6 +1,7 @@
 """`datacur weights`: every option, every bad input, and a run on an indexed synthetic dataset."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import polars as pl
@@ -194,6 +195,29 @@ def test_write_column(manifest, tmp_path):
     assert read_metadata(out)["routes"] == read_metadata(manifest)["routes"]
     document = json.loads(manifest.with_name("data.weights.json").read_text())
     assert document["analyzers"]["sample-weights"]["mean"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("unwritable", ["json", "parquet"])
+def test_when_one_output_cannot_be_written_neither_is(manifest, tmp_path, monkeypatch, unwritable):
+    """A folder that refuses new files (EACCES from mkstemp, as a read-only folder gives) for either
+    output: exit 1 and no file in either folder, whichever is written first."""
+    import tempfile
+
+    (tmp_path / "json").mkdir()
+    (tmp_path / "parquet").mkdir()
+    refused = tmp_path / unwritable
+    make = tempfile.mkstemp
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if dir is not None and Path(dir) == refused:
+            raise PermissionError(13, "Permission denied")
+        return make(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    json_out, parquet_out = tmp_path / "json" / "w.json", tmp_path / "parquet" / "w.parquet"
+    result = invoke(manifest, "-o", json_out, "--write-column", parquet_out)
+    assert result.exit_code == 1 and result.output.startswith(f"error: cannot write {refused / 'w.'}")
+    assert list((tmp_path / "json").iterdir()) == [] and list((tmp_path / "parquet").iterdir()) == []
 
 
 def test_write_column_with_scenario_balancing(manifest, tmp_path):
