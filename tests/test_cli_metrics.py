@@ -73,6 +73,27 @@ def test_dataset_root_and_manifest(tmp_path):
     assert not any("route_length" in note for note in document["notes"])
 
 
+def test_a_bad_record_is_left_out_and_a_stray_results_file_is_not_a_route(tmp_path):
+    from factories import write_json_gz
+
+    root = tmp_path / "data"
+    for number in range(3):
+        write_route(root, f"Accident/Town12_Rep0_{number}_route0_01_01_00_00_00", results=results())
+    bad = root / "Accident" / "Town12_Rep0_2_route0_01_01_00_00_00" / "results.json.gz"
+    write_json_gz(bad, {"status": 5, "scores": "high", "infractions": []})
+    write_json_gz(root / "results.json.gz", results("Failed", 0.0))  # beside the scenario folders
+    result = run(str(root), "--json")
+    assert result.exit_code == 0, result.output
+    document = json.loads(result.output)
+    assert [r["status"] for r in document["routes"]] == ["Perfect", "Perfect"]
+    assert (
+        "1 results.json.gz file with missing or wrongly typed fields is left out "
+        "(`datacur index` names them as route errors)" in document["notes"]
+    )
+    route = root / "Accident" / "Town12_Rep0_0_route0_01_01_00_00_00"
+    assert json.loads(run(str(route), "--json").output)["routes"][0]["status"] == "Perfect"  # one route
+
+
 @pytest.mark.parametrize(
     "content, message",
     [

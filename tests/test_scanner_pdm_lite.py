@@ -137,6 +137,42 @@ def test_unreadable_results_is_reported(tmp_path):
     assert info["error"].startswith("results.json.gz: not a gzip file")
 
 
+@pytest.mark.parametrize(
+    ("record", "problems"),
+    [
+        ({}, "no status; no scores; no infractions"),
+        (
+            {"status": 5, "scores": "high", "infractions": [], "num_infractions": "many"},
+            "status is 5, not a string; scores is 'high', not an object; infractions is [], not an object; "
+            "num_infractions is 'many', not an integer",
+        ),
+        (
+            results() | {"scores": {"score_composed": "100"}, "infractions": {"collisions_layout": 2}},
+            "scores.score_composed is '100', not a number; infractions.collisions_layout is 2, not a list",
+        ),
+    ],
+)
+def test_results_with_missing_or_wrongly_typed_fields_are_a_route_error(tmp_path, record, problems):
+    """Not silently zero infractions and a null status: the route names what is wrong, has_results is
+    false, and the fields that do parse are kept."""
+    folder = write_route(tmp_path, ROUTE, frames=2)
+    write_json_gz(folder / "results.json.gz", record)
+    rows, info = scan(tmp_path)
+    assert info["error"] == f"results.json.gz: bad fields: {problems}" and not info["has_results"]
+    assert len(rows) == 2 and all(row["valid"] for row in rows)  # the frames are fine
+    if isinstance(record.get("status"), str):
+        assert info["status"] == record["status"]  # what parses is kept
+
+
+def test_a_record_as_the_leaderboard_writes_it_has_no_problems():
+    from datacur.route_records import record_problems
+
+    checkpoint = json.loads((Path(__file__).parent / "data" / "leaderboard" / "checkpoint.json").read_text())
+    records = checkpoint["_checkpoint"]["records"]
+    assert records and all(record_problems(record) == [] for record in records)
+    assert record_problems(results(collisions_vehicle=2)) == []
+
+
 def test_find_routes_at_any_depth_ignoring_stray_files(tmp_path):
     write_route(tmp_path, ROUTE, frames=1, results=results())
     write_route(tmp_path, "set_b/Accident/Town01_Rep0_9_0_route2_01_01_00_00_00", frames=1)

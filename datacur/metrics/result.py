@@ -194,6 +194,11 @@ def input_notes(routes: pl.DataFrame, counts: Counter[str], formula: str) -> lis
         notes.append(
             f"{plural(counts['no_results'], 'route')} without a results record {_are(counts['no_results'])} left out"
         )
+    if counts["bad_results"]:
+        notes.append(
+            f"{plural(counts['bad_results'], 'results.json.gz file')} with missing or wrongly typed fields "
+            f"{_are(counts['bad_results'])} left out (`datacur index` names them as route errors)"
+        )
     if counts["unreadable_results"]:
         notes.append(
             f"{plural(counts['unreadable_results'], 'unreadable results.json.gz file')} "

@@ -22,6 +22,7 @@ import orjson
 import polars as pl
 
 from datacur.metrics.scoring import MetricsError
+from datacur.route_records import record_problems
 from datacur.scanners.reading import GZIP_MAGIC, FrameFileError, gunzip, read_gzip_json
 from datacur.schema import INFRACTION_KINDS
 
@@ -159,7 +160,8 @@ def _route_names(root: Path, folder: Path) -> dict[str, str | None]:
 def _read_root(root: Path, found: Inputs) -> None:
     from datacur.scanners.pdm_lite import SCANNER
 
-    folders = [root] if (root / RESULTS).is_file() else SCANNER.find_routes(root)
+    # a route folder itself when it holds no routes (a stray results file beside route folders is not one)
+    folders = SCANNER.find_routes(root) or ([root] if (root / RESULTS).is_file() else [])
     rows = []
     for folder in folders:
         try:
@@ -169,6 +171,9 @@ def _read_root(root: Path, found: Inputs) -> None:
             continue
         if not isinstance(record, dict):
             found.counts["unreadable_results"] += 1
+            continue
+        if record_problems(record):  # as `datacur index` makes it a route error
+            found.counts["bad_results"] += 1
             continue
         names = _route_names(root, folder)
         rows.append(record_row(record, str(root), "dataset", names.pop("route"), **names))

@@ -66,8 +66,7 @@ def _packed_schema(root: Path, index: dict[str, Any]) -> tuple[pa.Schema, float]
         return decode_schema(text), float(fps)
     except Exception as error:  # binascii.Error, pyarrow's ArrowInvalid: any undecodable text
         raise ScanError(
-            f"{where}: 'arrow_schema' cannot be decoded ({error}); re-export the packs "
-            f"with {_EXPORT}"
+            f"{where}: 'arrow_schema' cannot be decoded ({error}); re-export the packs with {_EXPORT}"
         ) from None
 
 

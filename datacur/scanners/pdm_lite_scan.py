@@ -19,6 +19,7 @@ from typing import Any
 import msgspec
 import pyarrow as pa
 
+from datacur.route_records import record_problems
 from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts, points_array
 from datacur.scanners.fingerprints import folder_fingerprint
@@ -94,7 +95,7 @@ def read_results(path: str) -> tuple[dict[str, Any], str | None]:
     counts = {kind: _count(infractions.get(kind)) for kind in INFRACTION_KINDS}
     status = results.get("status")
     meta = _object(results.get("meta"))
-    return {
+    fields = {
         "status": status if isinstance(status, str) else None,
         "score": _number(scores.get("score_composed")),
         "score_route": _number(scores.get("score_route")),
@@ -102,7 +103,9 @@ def read_results(path: str) -> tuple[dict[str, Any], str | None]:
         "num_infractions": _integer(results.get("num_infractions")),
         "infractions": counts,
         "route_length": _number(meta.get("route_length")),  # metres; `datacur metrics` needs it for km
-    }, None
+    }
+    problems = record_problems(results)
+    return fields, f"results.json.gz: bad fields: {'; '.join(problems)}" if problems else None
 
 
 def _object(value: object) -> dict[str, Any]:
