@@ -100,10 +100,20 @@ def test_unwritable_output_exits_1(dataset, tmp_path):
     assert "Traceback" not in result.output
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.05, 0.3])
-def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_path, delay):
+@pytest.mark.parametrize(
+    ("delay", "signal_name", "group"),
+    [
+        (0.0, "SIGINT", True),
+        (0.05, "SIGINT", True),
+        (0.3, "SIGINT", True),
+        (0.05, "SIGTERM", True),  # SLURM at a time limit or scancel: every process of the step
+        (0.3, "SIGTERM", False),  # `kill PID`, `timeout`: the main process only
+    ],
+)
+def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_path, delay, signal_name, group):
     """Ctrl-C at any moment: while the workers are still starting (importing, before their
-    initializer runs) as well as while they read routes."""
+    initializer runs) as well as while they read routes. SIGTERM the same way (exit 143,
+    `terminated`): without its handler it left the temporary output behind."""
     import os
     import signal
     import subprocess
@@ -131,7 +141,11 @@ def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_pat
     while not list(out_dir.glob(".m.parquet.*")) and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)  # the temporary output appears just before the workers start
     time.sleep(delay)
-    os.killpg(process.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
+    number = getattr(signal, signal_name)
+    if group:
+        os.killpg(process.pid, number)  # like Ctrl-C in a terminal: the whole process group
+    else:
+        os.kill(process.pid, number)
     try:
         _, stderr = process.communicate(timeout=60)
     except subprocess.TimeoutExpired:  # stuck: every thread's stack (SIGUSR1), for the failure
@@ -139,10 +153,24 @@ def test_ctrl_c_stops_cleanly_and_leaves_no_partial_output(make_dataset, tmp_pat
         time.sleep(2)
         os.killpg(process.pid, signal.SIGKILL)
         _, stderr = process.communicate()
-        pytest.fail(f"datacur index did not stop within 60 s of Ctrl-C; its stacks:\n{stderr.decode()}")
-    assert process.returncode == 130, stderr
-    assert stderr.decode() == "interrupted\n"  # no worker tracebacks
+        pytest.fail(
+            f"datacur index did not stop within 60 s of {signal_name}; its stacks:\n{stderr.decode()}"
+        )
+    terminated = signal_name == "SIGTERM"
+    assert process.returncode == (143 if terminated else 130), stderr
+    assert stderr.decode() == ("terminated\n" if terminated else "interrupted\n")  # no worker tracebacks
     assert list(out_dir.iterdir()) == []
+    if not group:  # the workers it spawned are gone too (multiprocessing's resource tracker, a
+        # moment after the main process: it ends when its pipe closes)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            left = subprocess.run(
+                ["ps", "-o", "pid=,args=", "-s", str(process.pid)], capture_output=True, text=True
+            )
+            if not left.stdout.strip():
+                break
+            time.sleep(0.1)
+        assert left.stdout.strip() == "", left.stdout
 
 
 def test_refuses_to_overwrite_a_file_that_is_not_a_manifest(dataset, tmp_path):

@@ -17,6 +17,7 @@ import click
 from datacur._version import __version__
 from datacur.diagnostics import dump_stacks_on_sigusr1
 from datacur.errors import DatacurError, damaged_parquet
+from datacur.interrupts import Terminated, stop_on_sigterm
 from datacur.wording import did_you_mean
 
 #: command name -> the line `datacur --help` lists it with (so that listing the commands imports
@@ -78,9 +79,10 @@ class _Group(click.Group):
                 raise
             click.echo(f"error: {damaged_parquet('a Parquet file', error)}", err=True)
             ctx.exit(1)
-        except KeyboardInterrupt:
-            click.echo("interrupted", err=True)
-            ctx.exit(130)
+        except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM (Terminated): cleaned up by now
+            terminated = isinstance(interrupt, Terminated)
+            click.echo("terminated" if terminated else "interrupted", err=True)
+            ctx.exit(143 if terminated else 130)
 
 
 def _is_damaged_parquet(error: Exception) -> bool:
@@ -127,6 +129,7 @@ def single_threaded_blas() -> None:
 def main() -> None:
     single_threaded_blas()
     dump_stacks_on_sigusr1()
+    stop_on_sigterm()
     try:
         cli(prog_name="datacur")
     finally:
