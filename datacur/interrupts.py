@@ -50,5 +50,5 @@ def interrupts_deferred() -> Iterator[None]:
     finally:
         for number, handler in previous.items():
             signal.signal(number, handler)
-        for number in dict.fromkeys(held):
-            signal.raise_signal(number)
+        for signum in dict.fromkeys(held):
+            signal.raise_signal(signum)
