@@ -41,8 +41,15 @@ def check_output_file(path: str | os.PathLike[str], example: str = "output") -> 
         raise OutputError(f"cannot write {path}: it is a folder; give a file name such as {path / example}")
     blocker = _blocking_file(path.parent)
     if blocker is not None:
-        raise OutputError(f"cannot write {path}: {blocker} is a file, not a folder")
+        raise OutputError(f"cannot write {path}: {_not_a_folder(blocker)}")
     return path
+
+
+def _not_a_folder(path: Path) -> str:
+    """Why `path`, on the way to an output, is no folder: a file, or a link to nothing."""
+    if path.is_symlink() and not path.exists():
+        return f"{path} is a broken link (to {os.readlink(path)}), not a folder"
+    return f"{path} is a file, not a folder"
 
 
 def check_replaceable_file(
@@ -72,7 +79,7 @@ def make_output_folder(path: str | os.PathLike[str]) -> Path:
     path = Path(path)
     blocker = _blocking_file(path)
     if blocker is not None:
-        what = "it is a file" if blocker == path else f"{blocker} is a file, not a folder"
+        what = "it is a file" if blocker == path else _not_a_folder(blocker)
         raise OutputError(f"cannot write {path}: {what}")
     try:
         path.mkdir(parents=True, exist_ok=True)

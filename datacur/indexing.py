@@ -79,14 +79,17 @@ class IndexSummary:
     shard: str | None = None
     #: False when no route changed since the manifest at `output` was written: it was left as it was
     rewritten: bool = True
+    #: routes of the previous manifest at `output` that are gone from the dataset (re-index)
+    routes_removed: int = 0
 
     @property
     def warning(self) -> str | None:
         """What `datacur index` warns about once, after the summary: names that are not valid UTF-8."""
         if not self.undecodable_names:
             return None
+        verb = "is" if self.undecodable_names == 1 else "are"
         return (
-            f"{plural(self.undecodable_names, 'name')} in {plural(self.undecodable_routes, 'route')} are not valid UTF-8 "
+            f"{plural(self.undecodable_names, 'name')} in {plural(self.undecodable_routes, 'route')} {verb} not valid UTF-8 "
             "(route folders, files in sensor folders); the manifest writes such bytes as \\xHH, "
             "datacur.disk_path(path) gives the path on disk (docs/manifest.md)"
         )
@@ -94,8 +97,11 @@ class IndexSummary:
     def format(self) -> str:
         """The summary line; every count with a thousands separator, as every command prints them."""
         kinds = ", ".join(f"{kind} {count:,}" for kind, count in sorted(self.error_kinds.items()))
+        removed = f", {self.routes_removed:,} removed" if self.routes_removed else ""
         reused = (
-            f" ({self.routes_read:,} read, {self.routes_reused:,} unchanged)" if self.routes_reused else ""
+            f" ({self.routes_read:,} read, {self.routes_reused:,} unchanged{removed})"
+            if self.routes_reused or self.routes_removed
+            else ""
         )
         shard = f" of shard {self.shard}" if self.shard else ""
         return (
@@ -255,6 +261,8 @@ def index_dataset(
     did not change are copied from it, and when none changed it is not rewritten at all.
     """
     started = time.perf_counter()
+    if isinstance(roots, str | bytes | os.PathLike):  # one root, not the characters of its path
+        roots = [roots]
     absolute = [os.path.abspath(os.fsdecode(root)) for root in roots]
     if not absolute:
         raise ScanError("give at least one dataset root")
@@ -400,6 +408,7 @@ def index_dataset(
         len(keys),
         seconds=seconds,
         shard=shard.format() if shard else None,
+        routes_removed=len(old_routes.keys() - set(keys)),
         **dataclasses.asdict(counts),
     )
 

@@ -171,6 +171,9 @@ def test_helpers(tmp_path):
         make_output_folder(tmp_path / "file")
     with pytest.raises(OutputError, match="file is a file, not a folder"):
         make_output_folder(tmp_path / "file" / "d")
+    (tmp_path / "gone").symlink_to(tmp_path / "nowhere")
+    with pytest.raises(OutputError, match=r"gone is a broken link \(to .*/nowhere\), not a folder$"):
+        check_output_file(tmp_path / "gone" / "m.parquet")
 
 
 def test_a_ctrl_c_while_the_temporary_file_is_made_leaves_nothing(tmp_path, monkeypatch):

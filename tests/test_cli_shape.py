@@ -76,6 +76,8 @@ def test_index_summary_warns_about_undecodable_names_only_when_there_are_some():
     )
     assert summary.warning is not None
     assert summary.warning.startswith("1,200 names in 2 routes are not valid UTF-8")
+    one = IndexSummary(Path("m.parquet"), "pdm-lite", routes=3, undecodable_names=1, undecodable_routes=1)
+    assert one.warning is not None and one.warning.startswith("1 name in 1 route is not valid UTF-8")
     assert IndexSummary(Path("m.parquet"), "pdm-lite").warning is None
 
 

@@ -70,6 +70,11 @@ def test_new_and_removed_routes_are_picked_up(dataset, tmp_path):
     write_route(dataset, "Accident/Town01_Rep0_9_0_route1_01_01_00_00_00", frames=2, results=results())
     summary = index_dataset([dataset], out, workers=1)
     assert (summary.routes, summary.routes_read) == (4, 1) and read_manifest(out).height == 9
+    assert summary.routes_removed == 0 and "(1 read, 3 unchanged)" in summary.format()
+    shutil.rmtree(dataset / "Accident" / "Town01_Rep0_9_0_route1_01_01_00_00_00")
+    removed = index_dataset([dataset], out, workers=1)
+    assert (removed.routes, removed.routes_read, removed.routes_removed) == (3, 0, 1)
+    assert "indexed 3 routes (0 read, 3 unchanged, 1 removed)" in removed.format()
 
 
 def test_several_roots_in_one_manifest(dataset, tmp_path):
@@ -80,6 +85,8 @@ def test_several_roots_in_one_manifest(dataset, tmp_path):
     frame = read_manifest(out)
     assert frame.height == 9 and set(frame["root"]) == {str(dataset), str(other)}
     assert read_metadata(out)["roots"] == [str(dataset), str(other)]
+    one = index_dataset(str(other), tmp_path / "one.parquet", workers=1)  # one root as a string
+    assert one.routes == 1 and read_metadata(one.output)["roots"] == [str(other)]
     with pytest.raises(ScanError, match="is given twice as a root"):
         index_dataset([dataset, dataset], tmp_path / "dup.parquet", workers=1)
     copy = tmp_path / "copy"

@@ -149,7 +149,7 @@ def test_weighted_order_without_replacement_puts_heavy_indices_first():
 @pytest.mark.parametrize(
     ("weights", "message"),
     [
-        ([1.0, -0.5, 2.0], "negative"),
+        ([1.0, -0.5, 2.0], r"contain 1 negative value \(first: -0.5 at index 1\)$"),
         ([1.0, float("nan")], "NaN"),
         ([0.0, 0.0], "all zero"),
         ([1.0, float("inf")], "infinite"),

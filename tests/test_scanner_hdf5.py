@@ -74,6 +74,8 @@ def test_reading_a_foreign_file_names_it(tmp_path):
     (tmp_path / "junk.h5").write_bytes(b"\x89HDF\r\n\x1a\nrest")
     with pytest.raises(PackError, match=r"junk\.h5: cannot be read as HDF5"):
         read_pack(tmp_path / "junk.h5")
+    with pytest.raises(PackError, match=r"missing\.h5: no such pack file$"):
+        read_pack(tmp_path / "missing.h5")
 
 
 def test_reader_errors_name_the_pack_and_the_frame(packs):

@@ -48,6 +48,8 @@ def open_pack(path: str | os.PathLike[str], in_memory: bool = False) -> Any:
     `in_memory` reads the whole file at once (HDF5's core driver): one read instead of one per object."""
     import h5py
 
+    if not os.path.lexists(path):
+        raise PackError(f"{path}: no such pack file")
     if not _regular_file(path):  # HDF5 would wait on a FIFO for a writer
         raise PackError(f"{path}: not a regular file")
     try:

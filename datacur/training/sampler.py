@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from datacur.wording import plural
+
 if TYPE_CHECKING:
     import polars as pl
 
@@ -53,7 +55,8 @@ def validate_weights(weights: Sequence[float] | npt.NDArray[Any]) -> npt.NDArray
     if bad.any():
         first = int(bad.argmax())
         raise ValueError(
-            f"sample weights contain {int(bad.sum()):,} negative values (first: {array[first]!r} at index {first})"
+            f"sample weights contain {plural(int(bad.sum()), 'negative value')} (first: {float(array[first])!r} "
+            f"at index {first})"
         )
     if not (array > 0).any():
         raise ValueError("sample weights are all zero: no index can be drawn")
