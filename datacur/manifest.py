@@ -29,7 +29,7 @@ from datacur.manifest_metadata import SUPPORTED_SCHEMA_VERSIONS as SUPPORTED_SCH
 from datacur.manifest_metadata import check_replaceable as check_replaceable
 from datacur.manifest_metadata import parse_metadata
 from datacur.parquet_footer import parse_footer
-from datacur.scanners.walk import disk_path  # noqa: F401  (re-exported: datacur.disk_path)
+from datacur.scanners.walk import disk_path as disk_path  # re-exported: datacur.disk_path
 from datacur.schema import POINT, POINTS, base_fields  # noqa: F401  (re-exported)
 
 if TYPE_CHECKING:  # polars is imported where it is used: `datacur index` and its workers do without it

@@ -91,6 +91,25 @@ def test_paths_come_from_the_recorded_roots_and_a_relative_root_is_refused(manif
         ManifestDataset(frame.drop("root"), columns=["lidar_path"])
 
 
+def test_a_path_that_is_not_valid_utf8_opens(tmp_path):
+    """The manifest stores its undecodable bytes as \\xHH; the item holds the path on disk."""
+    import os
+
+    from factories import results, write_route
+
+    root = tmp_path / "data"
+    folder = write_route(root, "Accident/Town12_Rep0_1_0_route0_01_01_00_00_00", frames=2, results=results())
+    odd = os.fsencode(folder) + b"\xff"  # the route folder renamed with a Latin-1 byte
+    os.rename(os.fsencode(folder), odd)
+    out = index_dataset([root], tmp_path / "m.parquet", workers=1).output
+    stored = pl.read_parquet(out)["measurements_path"][0]
+    assert "\\xff" in stored  # the text the manifest holds
+    path = ManifestDataset(out, columns=["measurements_path"])[0]["measurements_path"]
+    assert os.fsencode(path).startswith(odd) and os.path.isfile(path)
+    with open(path, "rb") as handle:
+        assert handle.read(2) == b"\x1f\x8b"
+
+
 def test_no_python_object_per_row(manifest):
     """The fork-friendly layout: only numpy arrays (no object dtype) and tables shorter than the rows."""
     ds = ManifestDataset(manifest)

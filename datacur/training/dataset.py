@@ -19,7 +19,7 @@ import pyarrow as pa
 
 from datacur.errors import ManifestError
 from datacur.labels import SPEED_CLASSES, two_hot_parts
-from datacur.manifest import path_expr
+from datacur.manifest import disk_path, path_expr
 
 if TYPE_CHECKING:
     import polars as pl
@@ -99,7 +99,8 @@ class _PointLists:
 
 
 class _Strings:
-    """A string column with a value per row (file paths): UTF-8 bytes and offsets, decoded on access."""
+    """A path column: UTF-8 bytes and offsets, decoded on access into the path to open (disk_path:
+    a name that is not valid UTF-8 is stored with `\\xHH` escapes and returned with its own bytes)."""
 
     def __init__(self, series: pl.Series):
         array = _combined(series.to_arrow()).cast(pa.large_string())
@@ -120,7 +121,7 @@ class _Strings:
         if self.null[row]:
             return None
         text: str = self.data[self.offsets[row] : self.offsets[row + 1]].tobytes().decode("utf-8")
-        return text
+        return disk_path(text)
 
 
 class _Categories:
