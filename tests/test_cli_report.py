@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import polars as pl
 import pytest
 from click.testing import CliRunner
@@ -175,3 +177,16 @@ def test_a_damaged_manifest_exits_1_with_one_line(manifests, tmp_path):
     assert result.output.startswith("error: a Parquet file cannot be read (parquet: ")
     assert result.output.count("\n") == 1 and "the file is damaged" in result.output
     assert not out.exists()
+
+
+def test_names_in_a_script_the_plot_font_lacks_print_no_glyph_warnings(tmp_path):
+    frame, metadata = manifest_frame(routes=3, frames=20)
+    frame = frame.with_columns(scenario=pl.lit("控制失效"), town=pl.lit("城镇12"))
+    path = write_manifest(frame, tmp_path / "m.parquet", metadata)
+    with warnings.catch_warnings(record=True) as caught:  # what a terminal would see on stderr
+        warnings.simplefilter("always")
+        result = run(str(path), "-o", str(tmp_path / "r.html"))
+    assert result.exit_code == 0, result.output
+    # matplotlib warned once per missing glyph, with its source line
+    assert [str(w.message) for w in caught if "Glyph" in str(w.message)] == []
+    assert "控制失效" in (tmp_path / "r.html").read_text(encoding="utf-8")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import re
+import warnings
 from collections.abc import Sequence
 from typing import cast
 
@@ -86,7 +87,10 @@ def render(figure: Figure) -> bytes:
     """The figure as standalone SVG bytes, the same for the same figure: no date, and the element
     ids (clip paths, glyphs) hashed with a fixed salt instead of matplotlib's random one per run."""
     buffer = io.BytesIO()
-    with rc_context({"svg.hashsalt": "datacur"}):
+    with rc_context({"svg.hashsalt": "datacur"}), warnings.catch_warnings():
+        # a route or town name in a script the bundled font lacks (CJK): drawn as boxes in the plot
+        # (the page's tables show it in the browser's fonts), not a warning per glyph on stderr
+        warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font", category=UserWarning)
         figure.savefig(buffer, format="svg", metadata={"Date": None}, facecolor="white")
     return buffer.getvalue()
 
