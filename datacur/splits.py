@@ -124,6 +124,17 @@ class SplitResult:
     routes: dict[str, int]
     rows: dict[str, int]
 
+    @property
+    def warning(self) -> str | None:
+        """What `datacur split` warns about on stderr: a split without rows."""
+        empty = [name for name in ("train", "val") if not self.rows[name]]
+        if not empty or sum(self.rows.values()) == 0:
+            return None
+        return (
+            f"the {empty[0]} split is empty: every row went to {'val' if empty[0] == 'train' else 'train'} "
+            f"(whole {self.by}s are assigned; check --val / --val-fraction)"
+        )
+
     def format(self) -> str:
         by_route = self.by == "route"  # its groups are the routes: one column of them, not two
         groups = "" if by_route else f" {self.by + 's':>10}"

@@ -39,6 +39,20 @@ def test_val_by_town_puts_exactly_those_towns_in_val(raw, tmp_path):
     check_manifest(out)
 
 
+def test_an_empty_split_is_warned_about(raw, tmp_path):
+    towns = sorted(pl.read_parquet(raw)["town"].drop_nulls().unique())
+    out = tmp_path / "s.parquet"
+    some = run("split", raw, "--by", "town", "--val", towns[0], "-o", out)
+    assert some.exit_code == 0 and some.stderr == ""
+    every = [arg for town in towns for arg in ("--val", town)]
+    result = run("split", raw, "--by", "town", *every, "-o", out)
+    assert result.exit_code == 0 and out.is_file()
+    assert result.stderr == (
+        "warning: the train split is empty: every row went to val (whole towns are assigned; "
+        "check --val / --val-fraction)\n"
+    )
+
+
 def test_val_fraction_is_deterministic_and_the_default_output(raw):
     first = run("split", raw, "--val-fraction", "0.25", "--seed", "3")
     assert first.exit_code == 0, first.output

@@ -42,4 +42,4 @@ def split_command(
     pandas_probe.skip_pyarrow_pandas_probe()  # only datacur's code runs here: ~0.2 s less
     with usage_errors("'--val'", UnknownGroupError):
         result = split_manifest_file(manifest, output, by, list(val) if val else None, val_fraction, seed)
-    echo_summary(result.format(), quiet)
+    echo_summary(result.format(), quiet, [result.warning])
