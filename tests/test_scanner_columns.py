@@ -1,8 +1,10 @@
 """A route's Arrow table from Python values: the fast paths give what the general ones give."""
 
+import math
+
 import numpy as np
 import pyarrow as pa
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from datacur.scanners.columns import build_table, points_array
@@ -103,7 +105,18 @@ TYPES = [pa.bool_(), pa.int32(), pa.int64(), pa.float64(), pa.string()]
 LOOKALIKES = [(v, t) for t in TYPES for v in (0.0, -0.0, 0, False, 1, True, 1.0, "1", "", 7, "7")]
 
 
+def _same_values(column: pa.ChunkedArray, expected: pa.ChunkedArray) -> bool:
+    """Arrow's equality, with NaN equal to NaN (which `equals` does not count as equal)."""
+    if column.type != expected.type or column.null_count != expected.null_count:
+        return False
+    pairs = zip(column.to_pylist(), expected.to_pylist(), strict=True)
+    return all(
+        a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b) for a, b in pairs
+    )
+
+
 @given(values=st.lists(st.tuples(constant, st.sampled_from(TYPES)), max_size=30))
+@example(values=[(math.nan, pa.float64()), (math.nan, pa.float64())])  # NaN: not equal to itself
 def test_remembered_constants_are_what_a_fresh_conversion_gives(values):
     """Route constants seen before (True after 1, -0.0 after 0.0, the same string twice) give the
     table the same values as a list of the value would, in any order."""
@@ -114,7 +127,7 @@ def test_remembered_constants_are_what_a_fresh_conversion_gives(values):
             expected = pa.array([value, value], type=arrow_type)
         except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
             expected = pa.nulls(2, type=arrow_type)
-        assert column.equals(pa.chunked_array([expected]))
+        assert _same_values(column, pa.chunked_array([expected]))
         if isinstance(value, float) and value == 0.0 and arrow_type == pa.float64():
             assert np.signbit(column.to_numpy()).tolist() == [np.signbit(value)] * 2
 
