@@ -24,6 +24,13 @@ def test_frame_names_and_strays():
     assert frames_from_names(names, ".jpg") == {3: "0003.jpg", 1: "0001.jpg", 12: "12.jpg"}
 
 
+def test_two_names_of_one_frame_index_give_the_first_in_name_order_in_any_listing_order():
+    names = ["3.json.gz", "0003.json.gz", "03.json.gz", "0004.json.gz"]
+    for listed in (names, names[::-1], sorted(names)):
+        found = frames_from_names(listed, ".json.gz")
+        assert found == {3: "0003.json.gz", 4: "0004.json.gz"}, listed
+
+
 def test_folders_with_the_same_frames_share_the_first_folders_numbers():
     listing = {
         "measurements": ["0000.json.gz", "0001.json.gz", "0002.json.gz"],

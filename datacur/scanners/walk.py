@@ -165,9 +165,18 @@ def _frame_name(suffix: str) -> re.Pattern[str]:
 
 
 def frames_from_names(names: list[str], suffix: str) -> dict[int, str]:
-    """Frame index -> file name for the names of the form `<digits><suffix>`."""
+    """Frame index -> file name for the names of the form `<digits><suffix>`.
+
+    Two names of one frame index (`0003.json.gz` and `3.json.gz`): the first in name order is the
+    frame's (the zero-padded one, as collectors write them), whatever order the folder lists them in.
+    """
     stems = _frame_name(suffix).findall("\0".join(names))
-    return dict(zip(map(int, stems), map(operator.add, stems, itertools.repeat(suffix)), strict=True))
+    found = dict(zip(map(int, stems), map(operator.add, stems, itertools.repeat(suffix)), strict=True))
+    if len(found) < len(stems):  # rare: the listing's order must not choose
+        found = {}
+        for stem in sorted(stems):
+            found.setdefault(int(stem), stem + suffix)
+    return found
 
 
 def frames_by_folder(listing: dict[str, list[str]], suffixes: dict[str, str]) -> dict[str, dict[int, str]]:
