@@ -143,15 +143,15 @@ def _above_routes(root: Path, formats: Sequence[str]) -> str:
     `root` under its name: the scanner finds exactly that link when it takes `root` for a route. Only
     on the error path; it lists nothing beside `root`.
     """
-    with tempfile.TemporaryDirectory(prefix="datacur-route-") as folder:
-        link = Path(folder) / root.name
-        try:
+    try:
+        with tempfile.TemporaryDirectory(prefix="datacur-route-") as folder:
+            link = Path(folder) / root.name
             link.symlink_to(root.resolve(), target_is_directory=True)
-        except OSError:
-            return ""
-        for name in formats:
-            if load_plugin(SCANNERS, name).find_routes(Path(folder)) == [link]:
-                return f"; it is a {name} route folder itself: give the folder above it ({root.resolve().parent})"
+            for name in formats:
+                if load_plugin(SCANNERS, name).find_routes(Path(folder)) == [link]:
+                    return f"; it is a {name} route folder itself: give the folder above it ({root.resolve().parent})"
+    except OSError:  # no temporary folder or no links here: the error goes out without the hint
+        return ""
     return ""
 
 

@@ -93,6 +93,20 @@ def test_a_route_folder_as_the_root_says_to_give_its_parent(dataset, tmp_path, f
     assert empty.exit_code == 1 and "route folder itself" not in empty.output
 
 
+def test_the_route_folder_hint_is_left_out_where_no_temporary_folder_can_be_made(
+    dataset, tmp_path, monkeypatch
+):
+    import tempfile
+
+    def refused(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "TemporaryDirectory", refused)
+    result = run("index", dataset / ROUTE, "-o", tmp_path / "m.parquet")
+    assert result.exit_code == 1 and len(result.output.splitlines()) == 1
+    assert "no known dataset layout found" in result.output and "route folder itself" not in result.output
+
+
 def test_unwritable_output_exits_1(dataset, tmp_path):
     (tmp_path / "file").write_text("x")
     result = run("index", dataset, "-o", tmp_path / "file" / "m.parquet", "--workers", "1")
