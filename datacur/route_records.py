@@ -1,5 +1,6 @@
 """Checking a leaderboard route record (a PDM-Lite route's `results.json.gz`) before its fields are
-used: the index makes a bad one a route error, `datacur metrics` leaves it out."""
+used: the index makes a bad one a route error, `datacur metrics` leaves it out. Also the typed reads
+of JSON values both take the fields with (`json_object`, `json_number`, `json_integer`)."""
 
 from __future__ import annotations
 
@@ -18,12 +19,19 @@ REQUIRED: tuple[tuple[str, str, Callable[[Any], bool]], ...] = (
 SCORE_KEYS = ("score_composed", "score_route", "score_penalty")
 
 
-def _object(value: Any) -> dict[str, Any]:
+def json_object(value: object) -> dict[str, Any]:
+    """`value` if it is a JSON object, else an empty one (missing, a list, a number)."""
     return value if isinstance(value, dict) else {}
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
+def json_number(value: object) -> float | None:
+    """`value` as a float if it is a JSON number (not true / false), else None."""
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
+
+
+def json_integer(value: object) -> int | None:
+    """`value` if it is a JSON integer (not true / false), else None."""
+    return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
 
 
 def record_problems(record: Mapping[str, Any]) -> list[str]:
@@ -35,12 +43,12 @@ def record_problems(record: Mapping[str, Any]) -> list[str]:
             problems.append(f"no {key}")
         elif not test(record[key]):
             problems.append(f"{key} is {_shown(record[key])}, not {kind}")
-    scores, infractions = (_object(record.get(key)) for key in ("scores", "infractions"))
+    scores, infractions = (json_object(record.get(key)) for key in ("scores", "infractions"))
     for key in SCORE_KEYS:
-        if scores.get(key) is not None and not _number(scores[key]):
+        if scores.get(key) is not None and json_number(scores[key]) is None:
             problems.append(f"scores.{key} is {_shown(scores[key])}, not a number")
     count = record.get("num_infractions")
-    if count is not None and (not isinstance(count, int) or isinstance(count, bool)):
+    if count is not None and json_integer(count) is None:
         problems.append(f"num_infractions is {_shown(count)}, not an integer")
     for kind in INFRACTION_KINDS:
         if infractions.get(kind) is not None and not isinstance(infractions[kind], list):

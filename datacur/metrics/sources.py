@@ -22,7 +22,7 @@ import orjson
 import polars as pl
 
 from datacur.metrics.scoring import MetricsError
-from datacur.route_records import record_problems
+from datacur.route_records import json_number, json_object, record_problems
 from datacur.scanners.reading import GZIP_MAGIC, FrameFileError, gunzip, read_gzip_json
 from datacur.schema import INFRACTION_KINDS
 
@@ -63,15 +63,6 @@ def records_frame(rows: Sequence[Mapping[str, Any]]) -> pl.DataFrame:
     )
 
 
-def _number(value: object) -> float | None:
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
-
-
-def _object(value: object) -> Mapping[str, Any]:
-    """A JSON object's value as a mapping; {} when it is anything else (missing, a list, a number)."""
-    return value if isinstance(value, dict) else {}
-
-
 def _text(value: object) -> str | None:
     return None if value is None else str(value)
 
@@ -80,9 +71,9 @@ def record_row(
     record: Mapping[str, Any], source: str, kind: str, route: str | None = None, **names: str | None
 ) -> dict[str, Any]:
     """One leaderboard route record as a row; `names` may set scenario and town."""
-    scores = _object(record.get("scores"))
-    meta = _object(record.get("meta"))
-    infractions = _object(record.get("infractions"))
+    scores = json_object(record.get("scores"))
+    meta = json_object(record.get("meta"))
+    infractions = json_object(record.get("infractions"))
     row: dict[str, Any] = {
         "source": source,
         "source_kind": kind,
@@ -90,8 +81,8 @@ def record_row(
         "scenario": names.get("scenario") or _text(record.get("scenario_name")),
         "town": names.get("town") or _text(record.get("town_name")),
         "status": _text(record.get("status")),
-        **{key: _number(scores.get(key)) for key in ("score_route", "score_penalty", "score_composed")},
-        "route_length": _number(meta.get("route_length")),
+        **{key: json_number(scores.get(key)) for key in ("score_route", "score_penalty", "score_composed")},
+        "route_length": json_number(meta.get("route_length")),
         "min_speed_used": kind != "bench2drive",
     }
     for name in INFRACTION_KINDS:
@@ -112,7 +103,7 @@ def manifest_route_row(entry: Mapping[str, Any], source: str = "manifest") -> di
     """
     if not entry.get("has_results", entry.get("status") is not None):
         return None
-    counts = _object(entry.get("infractions"))
+    counts = json_object(entry.get("infractions"))
     row: dict[str, Any] = {
         "source": source,
         "source_kind": "manifest",
@@ -120,10 +111,10 @@ def manifest_route_row(entry: Mapping[str, Any], source: str = "manifest") -> di
         "scenario": _text(entry.get("scenario")),
         "town": _text(entry.get("town")),
         "status": _text(entry.get("status")),
-        "score_route": _number(entry.get("score_route")),
-        "score_penalty": _number(entry.get("score_penalty")),
-        "score_composed": _number(entry.get("score")),
-        "route_length": _number(entry.get("route_length")),
+        "score_route": json_number(entry.get("score_route")),
+        "score_penalty": json_number(entry.get("score_penalty")),
+        "score_composed": json_number(entry.get("score")),
+        "route_length": json_number(entry.get("route_length")),
         "min_speed_used": True,
     }
     for name in INFRACTION_KINDS:

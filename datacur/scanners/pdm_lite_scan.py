@@ -19,7 +19,7 @@ from typing import Any
 import msgspec
 import pyarrow as pa
 
-from datacur.route_records import record_problems
+from datacur.route_records import json_integer, json_number, json_object, record_problems
 from datacur.scanners import RouteScan, Scanner
 from datacur.scanners.columns import build_table, frame_counts, points_array
 from datacur.scanners.fingerprints import folder_fingerprint
@@ -90,27 +90,22 @@ def read_results(path: str) -> tuple[dict[str, Any], str | None]:
         return {}, what
     if not isinstance(results, dict):
         return {}, "results.json.gz: not a JSON object"
-    scores = _object(results.get("scores"))
-    infractions = _object(results.get("infractions"))
+    scores = json_object(results.get("scores"))
+    infractions = json_object(results.get("infractions"))
     counts = {kind: _count(infractions.get(kind)) for kind in INFRACTION_KINDS}
     status = results.get("status")
-    meta = _object(results.get("meta"))
+    meta = json_object(results.get("meta"))
     fields = {
         "status": status if isinstance(status, str) else None,
-        "score": _number(scores.get("score_composed")),
-        "score_route": _number(scores.get("score_route")),
-        "score_penalty": _number(scores.get("score_penalty")),
-        "num_infractions": _integer(results.get("num_infractions")),
+        "score": json_number(scores.get("score_composed")),
+        "score_route": json_number(scores.get("score_route")),
+        "score_penalty": json_number(scores.get("score_penalty")),
+        "num_infractions": json_integer(results.get("num_infractions")),
         "infractions": counts,
-        "route_length": _number(meta.get("route_length")),  # metres; `datacur metrics` needs it for km
+        "route_length": json_number(meta.get("route_length")),  # metres; `datacur metrics` needs it for km
     }
     problems = record_problems(results)
     return fields, f"results.json.gz: bad fields: {'; '.join(problems)}" if problems else None
-
-
-def _object(value: object) -> dict[str, Any]:
-    """`value` if it is a JSON object, else an empty one."""
-    return value if isinstance(value, dict) else {}
 
 
 def _count(messages: object) -> int | None:
@@ -118,14 +113,6 @@ def _count(messages: object) -> int | None:
     if messages is None:
         return 0
     return len(messages) if isinstance(messages, list) else None
-
-
-def _number(value: object) -> float | None:
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
-
-
-def _integer(value: object) -> int | None:
-    return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
 
 
 def _non_finite(value: object) -> bool:
@@ -448,7 +435,7 @@ def _reactions(
                     kind, object_id = flag_kind, flag_ids[t] if flag_ids is not None else None
                     break
         object_id = _object_id(object_id)
-        distance = _number(distance)
+        distance = json_number(distance)
         seen = None
         if object_id is not None and kind in REACTION_POINT_KINDS and (name := boxes.get(frames[t])):
             seen, box_distance = _box_points(boxes_folder, name, object_id)
@@ -474,6 +461,6 @@ def _box_points(folder: Folder, name: str, object_id: int) -> tuple[int | None, 
         return None, None
     for box in found:
         if box.id == object_id or (isinstance(box.id, str) and _object_id(box.id) == object_id):
-            points = _integer(box.num_points)
-            return (points if points is not None and points >= 0 else None), _number(box.distance)
+            points = json_integer(box.num_points)
+            return (points if points is not None and points >= 0 else None), json_number(box.distance)
     return None, None
