@@ -514,7 +514,9 @@ def filter_manifest_file(
         frame = pl.read_parquet(path, columns=view_columns(steps, names)).rechunk()
     except pl.exceptions.ComputeError as error:
         raise damaged_parquet(rows_of, error) from None
-    decided, report = filter_manifest(frame, filters, seed=seed, keep_all=True)
+    # the resolved steps, or the preset itself (its Steps, with the name its column check names)
+    chain = filters if isinstance(filters, PresetChain) else steps
+    decided, report = filter_manifest(frame, chain, seed=seed, keep_all=True)
     report = replace(report, source=str(path), keep_all=keep_all)
     del frame
     written = OUTPUT_COLUMNS if keep_all else ("keep_reason",)
