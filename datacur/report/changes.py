@@ -120,15 +120,17 @@ _POLICY_COLUMNS = {
 }
 
 
-def drop_reasons(base: pl.DataFrame, other: pl.DataFrame, metadata: dict[str, Any] | None) -> pl.Series:
+def drop_reasons(
+    base: pl.DataFrame, other: pl.DataFrame, metadata: dict[str, Any] | None, kept: pl.Series | None = None
+) -> pl.Series:
     """For each row of `base`: why `other` does not keep it ("route-policy (failed_status)", ...), null
-    when it does.
+    when it does. `kept`: `kept_in(base, other)` when the caller has it (the report's context).
 
     A --keep-all `other` says why (drop_reason, with its drop_rule); for a filtered `other` the reason
     is re-derived from `base` with the steps of the filter's lineage: the first of `valid` (invalid
     frame) and `route-policy` (its policy's rule) that drops the row, else the filter's other steps.
     """
-    kept = kept_in(base, other)
+    kept = kept_in(base, other) if kept is None else kept
     if "drop_reason" in other.columns:
         keys = [k for k in (*_keys(base), "frame") if k in other.columns]
         rule = pl.col("drop_rule") if "drop_rule" in other.columns else pl.lit(None, pl.String)

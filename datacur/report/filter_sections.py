@@ -106,7 +106,8 @@ def _timeline_text(ctx: Context) -> str:
 def compare_section(ctx: Context) -> Section:
     base, other = ctx.frame, ctx.other
     assert other is not None, "the comparison section is built only when a second manifest is given"
-    kept = changes.kept_in(base, other)
+    kept = ctx.kept  # changes.kept_in(base, other), computed once when the context was built
+    assert kept is not None, "a context with a compared manifest has its kept flags"
     kept_rows = int(kept.sum())
     other_rows = changes.kept_rows(other)
     step = changes.filter_step(ctx.other_metadata) or {}
@@ -165,7 +166,9 @@ def compare_section(ctx: Context) -> Section:
         body.append(table(["outcome", "reason", "frames"], rows, [False, False, True]))
     by_scenario = _with_drop_notes(
         changes.kept_share_by(base, kept, "scenario"),
-        changes.dominant_reason(base, changes.drop_reasons(base, other, ctx.other_metadata), "scenario"),
+        changes.dominant_reason(
+            base, changes.drop_reasons(base, other, ctx.other_metadata, kept), "scenario"
+        ),
     )
     by_class = changes.kept_share_by_class(base, kept, ctx.classes)
     overall = kept_rows / max(base.height, 1)
