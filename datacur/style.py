@@ -21,7 +21,7 @@ from typing import Any
 import polars as pl
 
 from datacur.errors import ManifestError
-from datacur.manifest import read_metadata, require_columns, require_rows
+from datacur.manifest import read_schema_and_metadata, require_columns, require_rows
 from datacur.schema import REACTION_KINDS
 from datacur.wording import plural
 
@@ -333,16 +333,22 @@ def manifest_fps(metadata: dict[str, Any], path: str | os.PathLike[str]) -> floa
 def read_reactions(path: str | os.PathLike[str], extra: Sequence[str] = ()) -> tuple[pl.DataFrame, float]:
     """The columns of a manifest the style statistics read (COLUMNS, plus `scenario`, `town` and
     `extra` when present) and its frame rate; ManifestError when a needed column is missing."""
-    import pyarrow.parquet as pq
+    frame, fps, _ = _read_reactions(path, extra)
+    return frame, fps
 
-    metadata = read_metadata(path)
-    names = pq.read_schema(path).names
+
+def _read_reactions(
+    path: str | os.PathLike[str], extra: Sequence[str] = ()
+) -> tuple[pl.DataFrame, float, dict[str, Any]]:
+    """read_reactions, and the manifest's metadata (from the same read of its footer)."""
+    schema, metadata = read_schema_and_metadata(path)
+    names = schema.names
     fmt = metadata.get("format")
     hint = _HINT if fmt in (None, "pdm-lite") else f"only PDM-Lite manifests have them (this one is {fmt})"
     require_columns(names, COLUMNS, f"the style statistics ({path})", hint)
     wanted = [*COLUMNS, *GROUPS, "valid", *extra]
     frame = pl.read_parquet(Path(path), columns=[name for name in dict.fromkeys(wanted) if name in names])
-    return frame, manifest_fps(metadata, path)
+    return frame, manifest_fps(metadata, path), metadata
 
 
 def style_manifest_file(path: str | os.PathLike[str], by: str | None = None) -> StyleResult:
@@ -351,7 +357,7 @@ def style_manifest_file(path: str | os.PathLike[str], by: str | None = None) -> 
     rows; ValueError for an unknown `by`."""
     if by is not None and by not in GROUPS:
         raise ValueError(f"by must be one of {', '.join(GROUPS)}, got {by!r}")
-    frame, fps = read_reactions(path)
+    frame, fps, metadata = _read_reactions(path)
     require_rows(frame.height, "describe", path)
     episodes = reaction_episodes(frame, fps)
     valid = int(frame["valid"].fill_null(False).sum()) if "valid" in frame.columns else frame.height
@@ -365,7 +371,7 @@ def style_manifest_file(path: str | os.PathLike[str], by: str | None = None) -> 
         summary=style_summary(episodes, by),
         episodes=episodes,
         gaps=int(gaps),
-        filtered=_dropped_rows(read_metadata(path)),
+        filtered=_dropped_rows(metadata),
     )
 
 
